@@ -1,0 +1,2 @@
+/* Placeholder; the guarded entry points are added with the safe wrapper. */
+#include "shim.h"

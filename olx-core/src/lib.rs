@@ -1,0 +1,12 @@
+//! olx-core: the layer every other olx crate stands on.
+//!
+//! - [`mj`]: the safe MuJoCo 2.2.2 wrapper (`Model`, `Data`, typed ids, Jacobians, state).
+//! - `render` (feature `render`): offscreen RGB and depth rendering.
+//! - [`dataset`]: episode stores in the diffusion_policy Zarr layout, samplers, normalizers.
+//! - [`stats`]: success rates with Wilson confidence intervals.
+
+pub mod dataset;
+pub mod mj;
+#[cfg(feature = "render")]
+pub mod render;
+pub mod stats;

@@ -1,0 +1,1 @@
+//! The safe MuJoCo 2.2.2 wrapper (being built).

@@ -1,0 +1,1 @@
+//! Success statistics (being built).

@@ -1,0 +1,1 @@
+//! olx-policy: the Diffusion Policy in candle.

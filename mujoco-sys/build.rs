@@ -17,6 +17,7 @@ fn main() {
     println!("cargo:rerun-if-changed=shim/shim.c");
     println!("cargo:rerun-if-changed=shim/shim.h");
     println!("cargo:rerun-if-changed=shim/render_shim.c");
+    println!("cargo:rerun-if-changed=shim/render_shim.h");
     println!("cargo:rerun-if-changed=wrapper.h");
 
     let include_root = env::var_os("MUJOCO_INCLUDE_DIR")
@@ -26,7 +27,10 @@ fn main() {
     check_version(&header);
 
     if let Some(lib_dir) = env::var_os("MUJOCO_LIB_DIR") {
-        println!("cargo:rustc-link-search=native={}", PathBuf::from(lib_dir).display());
+        println!(
+            "cargo:rustc-link-search=native={}",
+            PathBuf::from(lib_dir).display()
+        );
     }
     println!("cargo:rustc-link-lib=dylib=mujoco");
     println!("cargo:include={}", include_root.display());
@@ -63,7 +67,10 @@ fn check_version(header: &Path) {
             rest.trim().parse::<u32>().ok()
         })
         .unwrap_or_else(|| {
-            panic!("mujoco-sys: {} has no mjVERSION_HEADER line", header.display())
+            panic!(
+                "mujoco-sys: {} has no mjVERSION_HEADER line",
+                header.display()
+            )
         });
     if version != REQUIRED_VERSION {
         panic!(
@@ -85,9 +92,9 @@ fn generate_bindings(include_root: &Path, out: &Path) {
         .header("wrapper.h")
         .clang_arg(format!("-I{}", include_root.display()))
         .clang_arg(format!("-I{}", mujoco_dir.display()))
-        .allowlist_function("mj.*|mju_.*|mjv_.*|mjr_.*|mjd_.*|olx_shim_.*")
+        .allowlist_function("mj.*|mju_.*|mjv_.*|mjr_.*|mjd_.*|olx_shim_.*|_mjPRIVATE__set_tls_.*")
         .allowlist_type("mj.*|olx_shim_.*")
-        .allowlist_var("mj.*")
+        .allowlist_var("mj.*|OLX_SHIM_.*")
         // The C API passes enums as `int`; constants keep Rust from materializing invalid enums.
         .default_enum_style(bindgen::EnumVariation::Consts)
         .derive_default(true)

@@ -1,1 +1,15 @@
 //! olx-policy: the Diffusion Policy in candle.
+//!
+//! [`noise_model`] is the contract between the networks and the diffusion machinery.
+
+pub mod noise_model;
+pub mod encoder;
+pub mod net;
+pub mod nn;
+pub mod unet;
+pub mod checkpoint;
+pub mod config;
+pub mod error;
+pub mod policy;
+pub mod scheduler;
+pub mod train;

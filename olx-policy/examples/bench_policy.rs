@@ -1,0 +1,263 @@
+//! Speed of the Diffusion Policy U-Nets in candle, against the same networks in PyTorch.
+//!
+//! Prints, for the laptop `[64, 128, 256]` and paper `[256, 512, 1024]` FiLM U-Nets (low-dim
+//! conditioning, horizon 16): the training step time (forward + ε-MSE + backward + AdamW step,
+//! batch 64) and the DDIM-10 inference latency (10 network evaluations + the DDIM arithmetic) at
+//! batch 1 and batch 50. Medians of `--rounds` runs after one warm-up.
+//!
+//! With `--torch <python>` it also runs `bench/torch_reference.py` with that interpreter (same
+//! thread count) in the same process run and prints the candle/PyTorch ratios.
+//!
+//! ```text
+//! cargo run --release -p olx-policy --example bench_policy -- [--quick] [--rounds 3] [--torch PYTHON_WITH_TORCH]
+//! ```
+
+use candle_core::{DType, Device, Result, Tensor};
+use candle_nn::{AdamW, Optimizer, ParamsAdamW, VarBuilder, VarMap};
+use olx_policy::nn::SharedRng;
+use olx_policy::unet::{ConditionalUnet1d, UnetCond, UnetConfig, UnetKind};
+use std::time::Instant;
+
+#[global_allocator]
+static GLOBAL: mimalloc::MiMalloc = mimalloc::MiMalloc;
+
+const HORIZON: usize = 16;
+const TRAIN_BATCH: usize = 64;
+
+/// ᾱ_t of the squaredcos_cap_v2 schedule with 100 steps.
+fn alphas_cumprod() -> Vec<f64> {
+    let f = |t: f64| {
+        ((t + 0.008) / 1.008 * std::f64::consts::FRAC_PI_2)
+            .cos()
+            .powi(2)
+    };
+    let mut a = 1.0;
+    (0..100)
+        .map(|i| {
+            let beta = (1.0 - f((i + 1) as f64 / 100.0) / f(i as f64 / 100.0)).min(0.999);
+            a *= 1.0 - beta;
+            a
+        })
+        .collect()
+}
+
+struct Case {
+    name: &'static str,
+    dims: Vec<usize>,
+    action_dim: usize,
+    cond_dim: usize,
+    dsed: usize,
+}
+
+fn median(mut v: Vec<f64>) -> f64 {
+    v.sort_by(|a, b| a.total_cmp(b));
+    v[v.len() / 2]
+}
+
+fn timed(rounds: usize, mut f: impl FnMut() -> Result<()>) -> Result<f64> {
+    f()?;
+    let mut ts = Vec::with_capacity(rounds);
+    for _ in 0..rounds {
+        let t0 = Instant::now();
+        f()?;
+        ts.push(t0.elapsed().as_secs_f64() * 1e3);
+    }
+    Ok(median(ts))
+}
+
+fn ddim(
+    net: &ConditionalUnet1d,
+    cond: &Tensor,
+    da: usize,
+    acp: &[f64],
+    rng: &SharedRng,
+) -> Result<Tensor> {
+    let b = cond.dim(0)?;
+    let dev = cond.device();
+    let mut x = Tensor::randn(0f32, 1.0, (b, HORIZON, da), dev)?;
+    let steps: Vec<usize> = (0..10).rev().map(|i| i * 10).collect();
+    for (i, &t) in steps.iter().enumerate() {
+        let tt = Tensor::full(t as u32, b, dev)?;
+        let eps = net.forward(&x, &tt, UnetCond::Global(cond), false, rng)?;
+        let a_t = acp[t];
+        let a_prev = steps.get(i + 1).map_or(1.0, |&p| acp[p]);
+        let x0 = ((&x - (eps * (1.0 - a_t).sqrt())?)? / a_t.sqrt())?.clamp(-1f32, 1f32)?;
+        let eps = ((&x - (&x0 * a_t.sqrt())?)? / (1.0 - a_t).sqrt())?;
+        x = ((x0 * a_prev.sqrt())? + (eps * (1.0 - a_prev).sqrt())?)?;
+    }
+    Ok(x)
+}
+
+fn bench(case: &Case, rounds: usize) -> Result<[f64; 3]> {
+    let dev = Device::Cpu;
+    let cfg = UnetConfig {
+        input_dim: case.action_dim,
+        down_dims: case.dims.clone(),
+        kernel_size: 5,
+        n_groups: 8,
+        diffusion_step_embed_dim: case.dsed,
+        kind: UnetKind::Film {
+            global_cond_dim: case.cond_dim,
+            cond_predict_scale: true,
+        },
+    };
+    let map = VarMap::new();
+    let net = ConditionalUnet1d::new(&cfg, VarBuilder::from_varmap(&map, DType::F32, &dev))?;
+    let params = ParamsAdamW {
+        lr: 1e-4,
+        beta1: 0.95,
+        beta2: 0.999,
+        eps: 1e-8,
+        weight_decay: 1e-6,
+    };
+    let mut opt = AdamW::new(map.all_vars(), params)?;
+    let acp = alphas_cumprod();
+    let rng = SharedRng::new(0);
+    let da = case.action_dim;
+    let train = timed(rounds, || {
+        let x0 = Tensor::randn(0f32, 1.0, (TRAIN_BATCH, HORIZON, da), &dev)?;
+        let cond = Tensor::randn(0f32, 1.0, (TRAIN_BATCH, case.cond_dim), &dev)?;
+        let noise = Tensor::randn(0f32, 1.0, (TRAIN_BATCH, HORIZON, da), &dev)?;
+        let ts: Vec<u32> = (0..TRAIN_BATCH)
+            .map(|_| (rng.uniform() * 100.0) as u32)
+            .collect();
+        let sa: Vec<f32> = ts.iter().map(|&t| acp[t as usize].sqrt() as f32).collect();
+        let sb: Vec<f32> = ts
+            .iter()
+            .map(|&t| (1.0 - acp[t as usize]).sqrt() as f32)
+            .collect();
+        let sa = Tensor::from_vec(sa, (TRAIN_BATCH, 1, 1), &dev)?;
+        let sb = Tensor::from_vec(sb, (TRAIN_BATCH, 1, 1), &dev)?;
+        let noisy = (x0.broadcast_mul(&sa)? + noise.broadcast_mul(&sb)?)?;
+        let t = Tensor::from_vec(ts, TRAIN_BATCH, &dev)?;
+        let pred = net.forward(&noisy, &t, UnetCond::Global(&cond), true, &rng)?;
+        let loss = (pred - &noise)?.sqr()?.mean_all()?;
+        opt.backward_step(&loss)
+    })?;
+    let mut out = [train, 0.0, 0.0];
+    for (slot, b) in [(1, 1usize), (2, 50)] {
+        let cond = Tensor::randn(0f32, 1.0, (b, case.cond_dim), &dev)?;
+        out[slot] = timed(rounds, || ddim(&net, &cond, da, &acp, &rng).map(|_| ()))?;
+    }
+    let n: usize = map.all_vars().iter().map(|v| v.elem_count()).sum();
+    println!(
+        "{}: params {n}  train step (batch {TRAIN_BATCH}) {:.1} ms  DDIM-10 batch 1 {:.1} ms  batch 50 {:.1} ms",
+        case.name, out[0], out[1], out[2]
+    );
+    Ok(out)
+}
+
+fn torch_results(python: &str, rounds: usize, quick: bool) -> Option<Vec<(String, [f64; 3])>> {
+    // Built from the root package or from olx-policy (whose manifest sits one level down).
+    let root = std::path::Path::new(env!("CARGO_MANIFEST_DIR"));
+    let script = [
+        root.join("bench/torch_reference.py"),
+        root.join("../bench/torch_reference.py"),
+    ]
+    .into_iter()
+    .find(|p| p.exists())
+    .unwrap_or_else(|| root.join("bench/torch_reference.py"));
+    let mut cmd = std::process::Command::new(python);
+    cmd.arg(script)
+        .arg("--threads")
+        .arg("2")
+        .arg("--rounds")
+        .arg(rounds.to_string());
+    if quick {
+        cmd.arg("--quick");
+    }
+    let out = match cmd.output() {
+        Ok(o) if o.status.success() => o,
+        Ok(o) => {
+            eprintln!(
+                "torch reference failed: {}",
+                String::from_utf8_lossy(&o.stderr)
+            );
+            return None;
+        }
+        Err(e) => {
+            eprintln!("cannot run {python}: {e}");
+            return None;
+        }
+    };
+    let text = String::from_utf8_lossy(&out.stdout);
+    let mut res = Vec::new();
+    for line in text.lines() {
+        if let Some(rest) = line.strip_prefix("RESULT ") {
+            let f: Vec<&str> = rest.split_whitespace().collect();
+            if f.len() == 4 {
+                let p = |s: &str| s.parse::<f64>().unwrap_or(f64::NAN);
+                res.push((f[0].to_string(), [p(f[1]), p(f[2]), p(f[3])]));
+            }
+        } else {
+            println!("[torch] {line}");
+        }
+    }
+    Some(res)
+}
+
+fn main() -> Result<()> {
+    let args: Vec<String> = std::env::args().collect();
+    let quick = args.iter().any(|a| a == "--quick");
+    let arg = |name: &str| {
+        args.iter()
+            .position(|a| a == name)
+            .and_then(|i| args.get(i + 1))
+            .cloned()
+    };
+    let rounds = arg("--rounds")
+        .and_then(|r| r.parse().ok())
+        .unwrap_or(3usize)
+        .max(1);
+    println!(
+        "candle {} threads (mimalloc)",
+        candle_core::utils::get_num_threads()
+    );
+    let mut cases = vec![Case {
+        name: "laptop [64,128,256]",
+        dims: vec![64, 128, 256],
+        action_dim: 2,
+        cond_dim: 20,
+        dsed: 64,
+    }];
+    if !quick {
+        cases.push(Case {
+            name: "paper [256,512,1024]",
+            dims: vec![256, 512, 1024],
+            action_dim: 10,
+            cond_dim: 132,
+            dsed: 128,
+        });
+    }
+    let mut ours = Vec::new();
+    for c in &cases {
+        ours.push(bench(c, rounds)?);
+    }
+    if let Some(py) = arg("--torch") {
+        if let Some(theirs) = torch_results(&py, rounds, quick) {
+            println!("\n| network | measure | PyTorch ms | candle ms | candle / PyTorch |\n|---|---|---|---|---|");
+            for (c, o) in cases.iter().zip(&ours) {
+                let key = c.name.split_whitespace().next().unwrap_or("");
+                if let Some((_, t)) = theirs.iter().find(|(k, _)| k == key) {
+                    for (i, m) in [
+                        "train step, batch 64",
+                        "DDIM-10, batch 1",
+                        "DDIM-10, batch 50",
+                    ]
+                    .iter()
+                    .enumerate()
+                    {
+                        println!(
+                            "| {} | {m} | {:.1} | {:.1} | {:.2}× |",
+                            c.name,
+                            t[i],
+                            o[i],
+                            o[i] / t[i]
+                        );
+                    }
+                }
+            }
+        }
+    }
+    Ok(())
+}

@@ -1,0 +1,446 @@
+//! Batched inference from a checkpoint: observation histories, per-frame feature caching,
+//! DDIM sampling and the past-token slice.
+//!
+//! For each environment the policy keeps the per-frame encoder features of its last `T_o`
+//! observations (at reset the history is padded with the first frame, whose features are simply
+//! repeated). Each call encodes only the newest frame of each queried environment, normalizes
+//! inputs, samples all queried environments in one DDIM pass, unnormalizes, and returns the
+//! executable actions `pred[T_o−1 .. T_o−1+T_exec]`: index `T_o − 1` is the action aligned with
+//! the newest observation, indices below it are re-predicted past actions.
+//!
+//! ```no_run
+//! use olx_policy::policy::{EnvObs, Policy};
+//! use olx_policy::train::mlp_denoiser::MlpDenoiserConfig;
+//!
+//! # fn main() -> olx_policy::error::Result<()> {
+//! let mut policy = Policy::<MlpDenoiserConfig>::load("runs/toy/checkpoints/latest")?;
+//! policy.set_exec_horizon(8)?;
+//! policy.reset(2);
+//! let obs = vec![EnvObs::low_dim(vec![0.0; 4]), EnvObs::low_dim(vec![0.5; 4])];
+//! let chunk = policy.act(&obs)?; // (2 envs, 8 steps, D_a)
+//! println!("first action of env 1: {:?}", chunk.action(1, 0));
+//! # Ok(()) }
+//! ```
+
+use std::collections::VecDeque;
+use std::path::Path;
+
+use candle_core::{Device, Tensor};
+
+use crate::checkpoint::{self, CheckpointMeta, WeightSet};
+use crate::config::ModelConfig;
+use crate::error::{PolicyError, Result};
+use crate::noise_model::{Conditioning, FrameFeatures, Frames, NoiseModel};
+use crate::scheduler::{Ddim, NoiseSchedule};
+use crate::train::data::Normalization;
+use crate::train::rng::SeededRng;
+
+/// Runs DDIM from `noise` `(B, T, D_a)` with `model` under conditioning `cond` (eval mode),
+/// returning normalized actions `(B, T, D_a)`.
+pub fn sample_ddim<M: NoiseModel>(
+    model: &M,
+    ddim: &Ddim,
+    cond: &Conditioning,
+    noise: &Tensor,
+) -> Result<Tensor> {
+    ddim.sample(noise, |x, ts| Ok(model.predict_noise(x, ts, cond, false)?))
+}
+
+/// One camera image, channels first, values in `[0, 1]`.
+#[derive(Debug, Clone, PartialEq)]
+pub struct ImageObs {
+    /// Height in pixels.
+    pub height: usize,
+    /// Width in pixels.
+    pub width: usize,
+    /// `3·H·W` values, CHW order.
+    pub data: Vec<f32>,
+}
+
+/// One environment's newest observation frame.
+#[derive(Debug, Clone, PartialEq, Default)]
+pub struct EnvObs {
+    /// Low-dim observation `D_o` in raw units (normalized by the policy).
+    pub low_dim: Option<Vec<f32>>,
+    /// One image per camera.
+    pub images: Vec<ImageObs>,
+    /// Per-episode conditioning `D_c` (e.g. Kitchen's subtask one-hot), passed through.
+    pub extra: Option<Vec<f32>>,
+}
+
+impl EnvObs {
+    /// A frame with only a low-dim observation.
+    pub fn low_dim(x: Vec<f32>) -> Self {
+        Self {
+            low_dim: Some(x),
+            ..Self::default()
+        }
+    }
+}
+
+/// Actions for several environments: `n_envs × steps × action_dim`, raw units, row-major.
+#[derive(Debug, Clone, PartialEq)]
+pub struct ActionChunk {
+    /// Number of environments (in the order queried).
+    pub n_envs: usize,
+    /// Actions per environment.
+    pub steps: usize,
+    /// `D_a`.
+    pub action_dim: usize,
+    /// The values.
+    pub data: Vec<f32>,
+}
+
+impl ActionChunk {
+    /// All actions of the `i`-th queried environment, `steps·D_a` values (empty if out of range).
+    pub fn env(&self, i: usize) -> &[f32] {
+        let n = self.steps * self.action_dim;
+        self.data.get(i * n..(i + 1) * n).unwrap_or(&[])
+    }
+    /// Action `k` of the `i`-th queried environment, `D_a` values (empty if out of range).
+    pub fn action(&self, i: usize, k: usize) -> &[f32] {
+        if k >= self.steps {
+            return &[];
+        }
+        let e = self.env(i);
+        e.get(k * self.action_dim..(k + 1) * self.action_dim)
+            .unwrap_or(&[])
+    }
+}
+
+/// A full prediction: all `T` actions and where the executable part starts.
+#[derive(Debug, Clone, PartialEq)]
+pub struct Prediction {
+    /// All `T` predicted actions per environment (past tokens first).
+    pub full: ActionChunk,
+    /// Index of the action aligned with the newest observation, `T_o − 1`.
+    pub exec_start: usize,
+    /// The executed actions `full[exec_start .. exec_start + T_exec]`.
+    pub exec: ActionChunk,
+}
+
+#[derive(Debug, Clone, Default)]
+struct EnvHistory {
+    long: VecDeque<Tensor>,
+    short: VecDeque<Tensor>,
+}
+
+/// A trained diffusion policy ready for batched rollouts (see the module doc).
+pub struct Policy<C: ModelConfig> {
+    model: C::Model,
+    meta: CheckpointMeta<C>,
+    ddim: Ddim,
+    device: Device,
+    n_exec: usize,
+    rng: SeededRng,
+    envs: Vec<EnvHistory>,
+}
+
+impl<C: ModelConfig> Policy<C> {
+    /// Loads the EMA weights of checkpoint directory `dir` on the CPU (see [`Policy::load_on`]).
+    pub fn load(dir: impl AsRef<Path>) -> Result<Self> {
+        Self::load_on(dir, &Device::Cpu)
+    }
+
+    /// Loads the EMA weights of checkpoint directory `dir` on `device`. The executable horizon
+    /// starts at `min(8, T_p)`, the noise seed at 0, with one environment. Errors: missing or
+    /// corrupt files, missing tensors, shape mismatches (typed, naming file and tensor).
+    pub fn load_on(dir: impl AsRef<Path>, device: &Device) -> Result<Self> {
+        let loaded = checkpoint::load_model::<C>(dir.as_ref(), WeightSet::Ema, device)?;
+        let meta = loaded.meta;
+        let schedule = NoiseSchedule::new(meta.train.scheduler.clone())?;
+        let ddim = Ddim::new(schedule, meta.train.num_inference_steps)?;
+        let t_p = meta.n_pred_steps;
+        Ok(Self {
+            model: loaded.model,
+            n_exec: t_p.min(8),
+            meta,
+            ddim,
+            device: device.clone(),
+            rng: SeededRng::derived(0, "policy-noise"),
+            envs: vec![EnvHistory::default()],
+        })
+    }
+
+    /// The checkpoint metadata (configs, normalizers, training log).
+    pub fn meta(&self) -> &CheckpointMeta<C> {
+        &self.meta
+    }
+    /// The network.
+    pub fn model(&self) -> &C::Model {
+        &self.model
+    }
+    /// The normalizers.
+    pub fn normalization(&self) -> &Normalization {
+        &self.meta.normalization
+    }
+    /// `T_o`.
+    pub fn n_obs_steps(&self) -> usize {
+        self.model.n_obs_steps()
+    }
+    /// `T`.
+    pub fn horizon(&self) -> usize {
+        self.model.horizon()
+    }
+    /// `T_p = T − T_o + 1`, the largest legal `T_exec`.
+    pub fn max_exec_horizon(&self) -> usize {
+        self.horizon() + 1 - self.n_obs_steps()
+    }
+    /// The executed horizon `T_exec`.
+    pub fn exec_horizon(&self) -> usize {
+        self.n_exec
+    }
+    /// Sets `T_exec`; errors unless `1 ≤ t ≤ T − T_o + 1`.
+    pub fn set_exec_horizon(&mut self, t: usize) -> Result<()> {
+        let max = self.max_exec_horizon();
+        if t == 0 || t > max {
+            return Err(PolicyError::config(
+                "exec_horizon",
+                t,
+                format!("must be in 1..={max} (T − T_o + 1)"),
+            ));
+        }
+        self.n_exec = t;
+        Ok(())
+    }
+    /// Reseeds the sampling noise (same seed + same calls ⇒ same actions).
+    pub fn set_seed(&mut self, seed: u64) {
+        self.rng = SeededRng::derived(seed, "policy-noise");
+    }
+    /// Number of environments set by the last [`Policy::reset`].
+    pub fn n_envs(&self) -> usize {
+        self.envs.len()
+    }
+
+    /// Forgets all histories and sets up `n_envs` environments.
+    pub fn reset(&mut self, n_envs: usize) {
+        self.envs = vec![EnvHistory::default(); n_envs];
+    }
+
+    /// Forgets environment `i`'s history (its next frame pads the new history).
+    pub fn reset_env(&mut self, i: usize) -> Result<()> {
+        let n_envs = self.envs.len();
+        let e = self
+            .envs
+            .get_mut(i)
+            .ok_or(PolicyError::EnvIndex { index: i, n_envs })?;
+        *e = EnvHistory::default();
+        Ok(())
+    }
+
+    /// Actions for every environment: `obs[i]` is environment `i`'s newest frame
+    /// (`obs.len() == n_envs`). Returns `T_exec` actions per environment.
+    pub fn act(&mut self, obs: &[EnvObs]) -> Result<ActionChunk> {
+        let idx: Vec<usize> = (0..obs.len()).collect();
+        if obs.len() != self.envs.len() {
+            return Err(PolicyError::ShapeMismatch {
+                what: "observations for act".into(),
+                expected: format!("{} (one per environment)", self.envs.len()),
+                found: obs.len().to_string(),
+            });
+        }
+        Ok(self.predict_subset(&idx, obs)?.exec)
+    }
+
+    /// Actions for the environments `env_indices` only (e.g. those whose action queue ran out);
+    /// `obs[j]` is the newest frame of environment `env_indices[j]`. Other environments'
+    /// histories are untouched.
+    pub fn act_subset(&mut self, env_indices: &[usize], obs: &[EnvObs]) -> Result<ActionChunk> {
+        Ok(self.predict_subset(env_indices, obs)?.exec)
+    }
+
+    /// Like [`Policy::act_subset`], also returning the whole `T`-step prediction.
+    pub fn predict_subset(&mut self, env_indices: &[usize], obs: &[EnvObs]) -> Result<Prediction> {
+        self.check_query(env_indices, obs)?;
+        let b = obs.len();
+        if b == 0 {
+            let empty = ActionChunk {
+                n_envs: 0,
+                steps: 0,
+                action_dim: self.model.action_dim(),
+                data: vec![],
+            };
+            return Ok(Prediction {
+                full: empty.clone(),
+                exec_start: self.n_obs_steps() - 1,
+                exec: empty,
+            });
+        }
+        let frames = self.frames(obs)?;
+        let feats = self.model.encode_frames(&frames, false)?;
+        let history = self.push_history(env_indices, &feats)?;
+        let extra = self.extra(obs)?;
+        let cond = self.model.condition(&history, extra.as_ref(), false)?;
+        let (t, da) = (self.horizon(), self.model.action_dim());
+        let noise = self.rng.randn(&[b, t, da], &self.device)?;
+        let x = sample_ddim(&self.model, &self.ddim, &cond, &noise)?;
+        let pred = self.meta.normalization.action.unnormalize(&x)?;
+        let data: Vec<f32> = pred.flatten_all()?.to_vec1()?;
+        let start = self.n_obs_steps() - 1;
+        let mut exec = Vec::with_capacity(b * self.n_exec * da);
+        for e in 0..b {
+            let base = e * t * da;
+            exec.extend_from_slice(&data[base + start * da..base + (start + self.n_exec) * da]);
+        }
+        Ok(Prediction {
+            full: ActionChunk {
+                n_envs: b,
+                steps: t,
+                action_dim: da,
+                data,
+            },
+            exec_start: start,
+            exec: ActionChunk {
+                n_envs: b,
+                steps: self.n_exec,
+                action_dim: da,
+                data: exec,
+            },
+        })
+    }
+
+    fn check_query(&self, env_indices: &[usize], obs: &[EnvObs]) -> Result<()> {
+        if env_indices.len() != obs.len() {
+            return Err(PolicyError::ShapeMismatch {
+                what: "act_subset".into(),
+                expected: format!("one observation per index ({} indices)", env_indices.len()),
+                found: format!("{} observations", obs.len()),
+            });
+        }
+        let n_envs = self.envs.len();
+        let mut seen = vec![false; n_envs];
+        for &i in env_indices {
+            if i >= n_envs {
+                return Err(PolicyError::EnvIndex { index: i, n_envs });
+            }
+            if seen[i] {
+                return Err(PolicyError::ShapeMismatch {
+                    what: "act_subset indices".into(),
+                    expected: "distinct environment indices".into(),
+                    found: format!("{i} repeated"),
+                });
+            }
+            seen[i] = true;
+        }
+        Ok(())
+    }
+
+    fn frames(&self, obs: &[EnvObs]) -> Result<Frames> {
+        let b = obs.len();
+        let low_dim = match &self.meta.normalization.low_dim {
+            Some(norm) => {
+                let d = norm.dim();
+                let mut v = Vec::with_capacity(b * d);
+                for (i, o) in obs.iter().enumerate() {
+                    match &o.low_dim {
+                        Some(x) if x.len() == d => v.extend_from_slice(x),
+                        other => {
+                            return Err(PolicyError::ShapeMismatch {
+                                what: format!("low-dim observation {i}"),
+                                expected: format!("{d} values"),
+                                found: format!("{:?}", other.as_ref().map(|x| x.len())),
+                            })
+                        }
+                    }
+                }
+                Some(norm.normalize(&Tensor::from_vec(v, (b, d), &self.device)?)?)
+            }
+            None => None,
+        };
+        let n_cam = obs[0].images.len();
+        let mut images = Vec::with_capacity(n_cam);
+        for c in 0..n_cam {
+            let (h, w) = (obs[0].images[c].height, obs[0].images[c].width);
+            let mut v = Vec::with_capacity(b * 3 * h * w);
+            for (i, o) in obs.iter().enumerate() {
+                match o.images.get(c) {
+                    Some(im) if im.height == h && im.width == w && im.data.len() == 3 * h * w => {
+                        v.extend_from_slice(&im.data)
+                    }
+                    other => {
+                        return Err(PolicyError::ShapeMismatch {
+                            what: format!("image {c} of observation {i}"),
+                            expected: format!("3×{h}×{w}"),
+                            found: format!(
+                                "{:?}",
+                                other.map(|im| (im.height, im.width, im.data.len()))
+                            ),
+                        })
+                    }
+                }
+            }
+            images.push(Tensor::from_vec(v, (b, 3, h, w), &self.device)?);
+        }
+        Ok(Frames { low_dim, images })
+    }
+
+    fn extra(&self, obs: &[EnvObs]) -> Result<Option<Tensor>> {
+        let Some(first) = &obs[0].extra else {
+            return Ok(None);
+        };
+        let d = first.len();
+        let mut v = Vec::with_capacity(obs.len() * d);
+        for (i, o) in obs.iter().enumerate() {
+            match &o.extra {
+                Some(x) if x.len() == d => v.extend_from_slice(x),
+                other => {
+                    return Err(PolicyError::ShapeMismatch {
+                        what: format!("extra conditioning of observation {i}"),
+                        expected: format!("{d} values"),
+                        found: format!("{:?}", other.as_ref().map(|x| x.len())),
+                    })
+                }
+            }
+        }
+        Ok(Some(Tensor::from_vec(v, (obs.len(), d), &self.device)?))
+    }
+
+    /// Appends each queried env's new features (padding a fresh history with copies) and stacks
+    /// the histories into `(B, T_o, F)` / `(B, T_s, F_s)`.
+    fn push_history(
+        &mut self,
+        env_indices: &[usize],
+        feats: &FrameFeatures,
+    ) -> Result<FrameFeatures> {
+        let t_o = self.n_obs_steps();
+        let t_s = self.model.n_short_steps().min(t_o);
+        let mut longs = Vec::with_capacity(env_indices.len());
+        let mut shorts = Vec::with_capacity(env_indices.len());
+        for (j, &i) in env_indices.iter().enumerate() {
+            let h = &mut self.envs[i];
+            let f = feats.long.get(j)?;
+            if h.long.is_empty() {
+                h.long.extend(std::iter::repeat_n(f.clone(), t_o));
+            } else {
+                h.long.push_back(f);
+                while h.long.len() > t_o {
+                    h.long.pop_front();
+                }
+            }
+            longs.push(Tensor::stack(h.long.make_contiguous(), 0)?);
+            if let Some(s) = &feats.short {
+                let f = s.get(j)?;
+                if h.short.is_empty() {
+                    h.short.extend(std::iter::repeat_n(f.clone(), t_s));
+                } else {
+                    h.short.push_back(f);
+                    while h.short.len() > t_s {
+                        h.short.pop_front();
+                    }
+                }
+                shorts.push(Tensor::stack(h.short.make_contiguous(), 0)?);
+            }
+        }
+        Ok(FrameFeatures {
+            long: Tensor::stack(&longs, 0)?,
+            short: if shorts.is_empty() {
+                None
+            } else {
+                Some(Tensor::stack(&shorts, 0)?)
+            },
+        })
+    }
+}
+
+/// The U-Net diffusion policy (`DiffusionNet` built from a `NetConfig`).
+pub type DiffusionPolicy = Policy<crate::net::NetConfig>;

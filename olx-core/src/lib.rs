@@ -3,9 +3,11 @@
 //! - [`mj`]: the safe MuJoCo 2.2.2 wrapper (`Model`, `Data`, typed ids, Jacobians, state).
 //! - `render` (feature `render`): offscreen RGB and depth rendering.
 //! - [`dataset`]: episode stores in the diffusion_policy Zarr layout, samplers, normalizers.
+//! - [`env`]: the environment API (specs, observations, steps, snapshots) every scene implements.
 //! - [`stats`]: success rates with Wilson confidence intervals.
 
 pub mod dataset;
+pub mod env;
 pub mod mj;
 #[cfg(feature = "render")]
 pub mod render;

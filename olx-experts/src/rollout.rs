@@ -1,0 +1,61 @@
+//! Running an expert in an environment for one episode.
+
+use crate::expert::Expert;
+use olx_core::env::{Env, EnvError, Observation};
+use serde::{Deserialize, Serialize};
+
+/// How one expert episode ended.
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+pub struct EpisodeOutcome {
+    /// Reset seed.
+    pub seed: u64,
+    /// Whether the task's success test held.
+    pub success: bool,
+    /// Control steps taken.
+    pub steps: usize,
+    /// Failure reason, if the env flagged one.
+    pub failure: Option<String>,
+}
+
+/// A recorded episode: observations `obs[0..=steps]` and the actions taken between them.
+#[derive(Debug, Clone, PartialEq)]
+pub struct Episode {
+    /// The outcome.
+    pub outcome: EpisodeOutcome,
+    /// Observations, the reset observation first (`actions.len() + 1` of them).
+    pub observations: Vec<Observation>,
+    /// Actions, one per step.
+    pub actions: Vec<Vec<f64>>,
+}
+
+/// Resets `env` from `seed` and `expert`, then steps the expert's actions until the episode
+/// ends. The expert sees the whole history of the episode. Errors with the env's
+/// [`EnvError`] (e.g. when the expert returns an action of the wrong length).
+pub fn run_episode(
+    env: &mut dyn Env,
+    expert: &mut dyn Expert,
+    seed: u64,
+) -> Result<Episode, EnvError> {
+    expert.reset();
+    let mut observations = vec![env.reset(seed)?];
+    let mut actions = Vec::new();
+    loop {
+        let action = expert.act(&observations);
+        let step = env.step(&action)?;
+        actions.push(action);
+        observations.push(step.obs);
+        if step.done {
+            let outcome = EpisodeOutcome {
+                seed,
+                success: step.success,
+                steps: actions.len(),
+                failure: step.failure,
+            };
+            return Ok(Episode {
+                outcome,
+                observations,
+                actions,
+            });
+        }
+    }
+}

@@ -13,3 +13,7 @@ pub use olx_core as core;
 pub use olx_experts as experts;
 pub use olx_policy as policy;
 pub use olx_tasks as tasks;
+
+pub mod eval;
+pub mod plot;
+pub mod report;

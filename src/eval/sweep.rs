@@ -1,0 +1,299 @@
+//! The success-horizon sweep: policies × checkpoints × `T_exec` × episodes, every episode
+//! recorded, results written atomically into one folder.
+
+use super::rollout::{rollout_with, EpisodeOutcome};
+use super::{ChunkPolicy, EvalError, RolloutConfig};
+use crate::report::{
+    format_table, success_horizon, write_atomic, write_episodes_csv, write_success_horizon_csv,
+    EpisodeRecord, HorizonPoint,
+};
+use indicatif::{ProgressBar, ProgressDrawTarget, ProgressStyle};
+use olx_core::env::Env;
+use serde::{Deserialize, Serialize};
+use std::io::IsTerminal;
+use std::path::{Path, PathBuf};
+use std::time::Instant;
+
+/// One policy of a sweep and the checkpoints to evaluate (names the loader understands, e.g.
+/// checkpoint directories).
+#[derive(Debug, Clone, PartialEq, Eq, Serialize, Deserialize)]
+pub struct PolicyEntry {
+    /// Name in the tables and plots (e.g. `markovian`).
+    pub name: String,
+    /// Checkpoints, each evaluated at every `T_exec`.
+    pub checkpoints: Vec<String>,
+}
+
+/// Settings of a sweep (TOML-friendly; every field has a default).
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+#[serde(default)]
+pub struct SweepConfig {
+    /// Execution horizons; default the paper's `[1, 2, 3, 4, 5, 6, 8, 10, 12, 15]`.
+    pub t_exec: Vec<usize>,
+    /// Episodes per (policy, checkpoint, `T_exec`); default 50 (the paper uses 500).
+    pub episodes: usize,
+    /// Environments stepped in parallel and batched per policy call; default 8.
+    pub n_envs: usize,
+    /// Episode `i` of every sweep point resets with seed `seed_base + i` (see [`sweep_seeds`]),
+    /// so every policy, checkpoint and `T_exec` sees the same initial states. Default 100000.
+    pub seed_base: u64,
+    /// Seed of the policies' sampling noise, set at the start of every sweep point. Default 0.
+    pub policy_seed: u64,
+    /// Time limit in steps; `None` (default) uses the env's.
+    pub max_steps: Option<usize>,
+    /// One batched policy call per refill (default `true`) or one call per environment.
+    pub batched: bool,
+    /// Latency emulation in steps (default 0 = off); see [`RolloutConfig::latency_steps`].
+    pub latency_steps: usize,
+    /// Chunk-transition interpolation in ms (default off); see [`RolloutConfig::transition_ms`].
+    pub transition_ms: Option<f64>,
+    /// Rayon threads for stepping; `None` (default) uses the global pool. Results do not
+    /// depend on it.
+    pub threads: Option<usize>,
+    /// Title of the plot; default `"success horizon"`.
+    pub title: String,
+    /// Print the table to stdout at the end; default `true`.
+    pub print_table: bool,
+    /// The policies and checkpoints; default none.
+    pub policies: Vec<PolicyEntry>,
+}
+
+impl Default for SweepConfig {
+    fn default() -> Self {
+        Self {
+            t_exec: vec![1, 2, 3, 4, 5, 6, 8, 10, 12, 15],
+            episodes: 50,
+            n_envs: 8,
+            seed_base: 100_000,
+            policy_seed: 0,
+            max_steps: None,
+            batched: true,
+            latency_steps: 0,
+            transition_ms: None,
+            threads: None,
+            title: "success horizon".to_string(),
+            print_table: true,
+            policies: Vec::new(),
+        }
+    }
+}
+
+/// The seed list of every sweep point: `seed_base, seed_base + 1, …` (`episodes` seeds).
+pub fn sweep_seeds(seed_base: u64, episodes: usize) -> Vec<u64> {
+    (0..episodes as u64)
+        .map(|i| seed_base.wrapping_add(i))
+        .collect()
+}
+
+/// What a sweep produced (also written as `summary.json`, without the records).
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+pub struct SweepSummary {
+    /// The configuration run.
+    pub config: SweepConfig,
+    /// The success-horizon table (best checkpoint per policy and `T_exec`).
+    pub points: Vec<HorizonPoint>,
+    /// Episodes run.
+    pub n_episodes: usize,
+    /// Wall-clock time of the rollouts, seconds.
+    pub elapsed_s: f64,
+    /// Episodes per second.
+    pub episodes_per_s: f64,
+    /// Files written.
+    pub files: Vec<PathBuf>,
+    /// Why `success_horizon.png/.svg` could not be drawn, if they could not (the tables and
+    /// the summary are written regardless).
+    pub plot_error: Option<String>,
+    /// Every episode (not in `summary.json`; see `episodes.csv`).
+    #[serde(skip)]
+    pub records: Vec<EpisodeRecord>,
+}
+
+/// Runs the sweep of `config` and writes into `out_dir`: `episodes.csv`, `success_horizon.csv`,
+/// `summary.json`, `success_horizon.png` and `success_horizon.svg` (each atomically, after all
+/// episodes ran: an existing folder's files are replaced only by complete ones).
+///
+/// `make_env(i)` creates environment slot `i` (`config.n_envs` of them, reused for all points);
+/// `load(policy, checkpoint)` loads one checkpoint of a policy as a [`ChunkPolicy`] (e.g. a
+/// [`super::DiffusionAdapter`], or a `Box<dyn ChunkPolicy>`). A progress bar with episodes/s is
+/// drawn on stderr when it is a terminal.
+///
+/// Errors: [`EvalError::InvalidConfig`] (no policies or checkpoints, no horizons, zero episodes
+/// or environments), [`EvalError::Setup`] when an env or policy cannot be made, the rollout
+/// errors (e.g. [`EvalError::ChunkTooShort`] when a `T_exec` exceeds a policy's chunk), and
+/// [`EvalError::Io`] when writing a table fails. A plot that cannot be drawn is reported in
+/// [`SweepSummary::plot_error`] (and on stderr), not as an error.
+pub fn sweep<E, EE, P, PE>(
+    config: &SweepConfig,
+    out_dir: &Path,
+    mut make_env: impl FnMut(usize) -> Result<E, EE>,
+    mut load: impl FnMut(&str, &str) -> Result<P, PE>,
+) -> Result<SweepSummary, EvalError>
+where
+    E: Env,
+    EE: std::error::Error + Send + Sync + 'static,
+    P: ChunkPolicy,
+    PE: std::error::Error + Send + Sync + 'static,
+{
+    validate(config)?;
+    let pool = match config.threads {
+        Some(n) => Some(
+            rayon::ThreadPoolBuilder::new()
+                .num_threads(n)
+                .build()
+                .map_err(|e| EvalError::ThreadPool(e.to_string()))?,
+        ),
+        None => None,
+    };
+    let mut envs = Vec::with_capacity(config.n_envs);
+    for i in 0..config.n_envs {
+        envs.push(make_env(i).map_err(|e| EvalError::Setup {
+            what: format!("environment {i}"),
+            source: Box::new(e),
+        })?);
+    }
+    let seeds = sweep_seeds(config.seed_base, config.episodes);
+    let n_points: usize = config
+        .policies
+        .iter()
+        .map(|p| p.checkpoints.len())
+        .sum::<usize>()
+        * config.t_exec.len();
+    let bar = progress_bar((n_points * config.episodes) as u64);
+
+    let started = Instant::now();
+    let mut records = Vec::with_capacity(n_points * config.episodes);
+    for entry in &config.policies {
+        for ckpt in &entry.checkpoints {
+            let mut policy = load(&entry.name, ckpt).map_err(|e| EvalError::Setup {
+                what: format!("policy {}, checkpoint {ckpt}", entry.name),
+                source: Box::new(e),
+            })?;
+            let t_o = policy.n_obs_steps();
+            for &t_exec in &config.t_exec {
+                bar.set_message(format!("{} {ckpt} T_exec={t_exec}", entry.name));
+                let rc = RolloutConfig {
+                    t_exec,
+                    max_steps: config.max_steps,
+                    batched: config.batched,
+                    latency_steps: config.latency_steps,
+                    transition_ms: config.transition_ms,
+                    policy_seed: config.policy_seed,
+                };
+                let mut tick = |_: &EpisodeOutcome| bar.inc(1);
+                let out = rollout_with(
+                    &mut envs,
+                    &mut policy,
+                    &seeds,
+                    &rc,
+                    pool.as_ref(),
+                    &mut tick,
+                )?;
+                records.extend(
+                    out.episodes
+                        .iter()
+                        .map(|o| o.record(&entry.name, t_o, t_exec, ckpt)),
+                );
+            }
+        }
+    }
+    bar.finish_and_clear();
+    let elapsed_s = started.elapsed().as_secs_f64();
+
+    let points = success_horizon(&records);
+    let io = |path: &Path| {
+        let path = path.to_path_buf();
+        move |source| EvalError::Io { path, source }
+    };
+    std::fs::create_dir_all(out_dir).map_err(io(out_dir))?;
+    let episodes_csv = out_dir.join("episodes.csv");
+    write_episodes_csv(&episodes_csv, &records).map_err(io(&episodes_csv))?;
+    let horizon_csv = out_dir.join("success_horizon.csv");
+    write_success_horizon_csv(&horizon_csv, &points).map_err(io(&horizon_csv))?;
+    let summary_json = out_dir.join("summary.json");
+    let mut files = vec![episodes_csv, horizon_csv, summary_json.clone()];
+    // The plot is derived from the tables: a drawing failure is reported, not fatal.
+    let stem = out_dir.join("success_horizon");
+    let plot_error = match crate::plot::plot_success_horizon(&points, &config.title, &stem) {
+        Ok((png, svg)) => {
+            files.extend([png, svg]);
+            None
+        }
+        Err(e) => {
+            eprintln!("warning: success-horizon plot not written: {e}");
+            Some(e.to_string())
+        }
+    };
+    let mut summary = SweepSummary {
+        config: config.clone(),
+        points,
+        n_episodes: records.len(),
+        elapsed_s,
+        episodes_per_s: records.len() as f64 / elapsed_s.max(1e-9),
+        files,
+        plot_error,
+        records: Vec::new(),
+    };
+    let json = serde_json::to_vec_pretty(&summary).map_err(|e| EvalError::Io {
+        path: summary_json.clone(),
+        source: e.into(),
+    })?;
+    write_atomic(&summary_json, &json).map_err(io(&summary_json))?;
+    if config.print_table {
+        println!("{}", format_table(&summary.points));
+    }
+    summary.records = records;
+    Ok(summary)
+}
+
+fn validate(config: &SweepConfig) -> Result<(), EvalError> {
+    if config.policies.is_empty() {
+        return Err(EvalError::config(
+            "policies",
+            "[]",
+            "list at least one policy",
+        ));
+    }
+    if let Some(p) = config.policies.iter().find(|p| p.checkpoints.is_empty()) {
+        return Err(EvalError::config(
+            "checkpoints",
+            &p.name,
+            "policy has no checkpoints",
+        ));
+    }
+    if config.t_exec.is_empty() {
+        return Err(EvalError::config(
+            "t_exec",
+            "[]",
+            "list at least one execution horizon",
+        ));
+    }
+    if config.episodes == 0 {
+        return Err(EvalError::config("episodes", 0, "must be at least 1"));
+    }
+    if config.n_envs == 0 {
+        return Err(EvalError::config("n_envs", 0, "must be at least 1"));
+    }
+    if config.threads == Some(0) {
+        return Err(EvalError::config(
+            "threads",
+            0,
+            "must be at least 1 (or unset)",
+        ));
+    }
+    Ok(())
+}
+
+fn progress_bar(total: u64) -> ProgressBar {
+    let target = if std::io::stderr().is_terminal() {
+        ProgressDrawTarget::stderr()
+    } else {
+        ProgressDrawTarget::hidden()
+    };
+    let bar = ProgressBar::with_draw_target(Some(total), target);
+    if let Ok(style) = ProgressStyle::with_template(
+        "{elapsed_precise} [{bar:30}] {pos}/{len} episodes ({per_sec}, eta {eta}) {msg}",
+    ) {
+        bar.set_style(style.progress_chars("=> "));
+    }
+    bar
+}

@@ -135,10 +135,7 @@ fn draw<DB: DrawingBackend>(
 
     let mut curves: BTreeMap<(String, usize), Vec<&HorizonPoint>> = BTreeMap::new();
     for p in points {
-        curves
-            .entry((p.policy.clone(), p.t_o))
-            .or_default()
-            .push(p);
+        curves.entry((p.policy.clone(), p.t_o)).or_default().push(p);
     }
     let n_curves = curves.len();
     for (i, ((policy, t_o), mut pts)) in curves.into_iter().enumerate() {
@@ -212,8 +209,7 @@ mod tests {
     fn writes_png_and_svg_with_curves() {
         let dir = tempfile::tempdir().unwrap();
         let stem = dir.path().join("plots/success_horizon");
-        let (png, svg) =
-            plot_success_horizon(&success_horizon(&records()), "test", &stem).unwrap();
+        let (png, svg) = plot_success_horizon(&success_horizon(&records()), "test", &stem).unwrap();
         let png_bytes = std::fs::read(&png).unwrap();
         assert_eq!(&png_bytes[1..4], b"PNG");
         let svg_text = std::fs::read_to_string(&svg).unwrap();

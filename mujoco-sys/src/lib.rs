@@ -4,7 +4,12 @@
 //! `MUJOCO_INCLUDE_DIR`; the library directory with `MUJOCO_LIB_DIR`). Everything here is
 //! `unsafe` and mirrors the C API one to one; use `olx-core`'s safe wrapper instead.
 
-#![allow(non_upper_case_globals, non_camel_case_types, non_snake_case, dead_code)]
+#![allow(
+    non_upper_case_globals,
+    non_camel_case_types,
+    non_snake_case,
+    dead_code
+)]
 #![allow(clippy::all)]
 
 include!(concat!(env!("OUT_DIR"), "/bindings.rs"));

@@ -119,7 +119,10 @@ impl fmt::Display for SuccessRate {
 /// With `n == 0` nothing is known and the interval is `[0, 1]`.
 pub fn wilson_interval(k: u64, n: u64, z: f64) -> Interval {
     if n == 0 {
-        return Interval { low: 0.0, high: 1.0 };
+        return Interval {
+            low: 0.0,
+            high: 1.0,
+        };
     }
     let n = n as f64;
     let p = k as f64 / n;
@@ -228,7 +231,10 @@ mod tests {
         let r = SuccessRate::new(30, 50).unwrap();
         let a = r.wilson(0.95).unwrap();
         let b = r.wilson95();
-        assert!(close(a.low, b.low, 1e-8) && close(a.high, b.high, 1e-8), "{a:?} {b:?}");
+        assert!(
+            close(a.low, b.low, 1e-8) && close(a.high, b.high, 1e-8),
+            "{a:?} {b:?}"
+        );
         let c = r.wilson(0.90).unwrap();
         assert!(c.low > a.low && c.high < a.high);
         assert!(matches!(r.wilson(1.0), Err(StatsError::BadConfidence(_))));
@@ -257,7 +263,10 @@ mod tests {
         );
         assert_eq!(
             SuccessRate::new(0, 0).unwrap().wilson95(),
-            Interval { low: 0.0, high: 1.0 }
+            Interval {
+                low: 0.0,
+                high: 1.0
+            }
         );
         let r = SuccessRate::from_outcomes([true, false, true, true]);
         assert_eq!((r.successes, r.n), (3, 4));

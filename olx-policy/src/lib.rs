@@ -2,14 +2,14 @@
 //!
 //! [`noise_model`] is the contract between the networks and the diffusion machinery.
 
-pub mod noise_model;
-pub mod encoder;
-pub mod net;
-pub mod nn;
-pub mod unet;
 pub mod checkpoint;
 pub mod config;
+pub mod encoder;
 pub mod error;
+pub mod net;
+pub mod nn;
+pub mod noise_model;
 pub mod policy;
 pub mod scheduler;
 pub mod train;
+pub mod unet;

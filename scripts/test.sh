@@ -1,0 +1,9 @@
+#!/usr/bin/env bash
+# Sets up the machine and runs everything CI checks: formatting, clippy, the whole test suite.
+set -euo pipefail
+cd "$(dirname "$0")/.."
+bash scripts/setup.sh
+cargo fmt --all -- --check
+cargo clippy --workspace --all-targets -- -D warnings
+cargo test --workspace --all-targets
+cargo test --workspace --doc

@@ -7,6 +7,7 @@
 //! - [`trainer`]: the loop itself, [`trainer::Trainer`].
 //! - [`toy`]: toy datasets that prove a policy learns.
 //! - [`mlp_denoiser`]: a fast [`crate::noise_model::NoiseModel`] for tests and toys.
+//! - [`zarr_source`]: [`zarr_source::SequenceSource`], the Zarr datasets as a [`data::BatchSource`].
 
 pub mod data;
 pub mod init;
@@ -15,6 +16,8 @@ pub mod optim;
 pub mod rng;
 pub mod toy;
 pub mod trainer;
+pub mod zarr_source;
 
 pub use data::{Batch, BatchSource, Episode, InMemoryEpisodes, MinMax, Normalization};
 pub use trainer::{TrainReport, Trainer};
+pub use zarr_source::{SequenceSource, SourceError, SourceKeys};

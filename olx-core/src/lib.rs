@@ -8,6 +8,7 @@
 
 pub mod dataset;
 pub mod env;
+pub mod fsio;
 pub mod mj;
 #[cfg(feature = "render")]
 pub mod render;

@@ -13,8 +13,6 @@
 //! appends ~5× slower.
 
 use std::fs;
-use std::io::Write;
-use std::path::Path;
 use std::sync::atomic::{AtomicBool, Ordering};
 
 use zarrs::filesystem::FilesystemStore;
@@ -24,8 +22,7 @@ use zarrs::storage::{
     StorageError, StoreKey, StorePrefix, WritableStorageTraits,
 };
 
-/// Suffix of temporary files; a crash may leave one behind, readers never look at them.
-pub(crate) const TMP_SUFFIX: &str = ".olx-tmp";
+pub(crate) use crate::fsio::TMP_SUFFIX;
 
 /// [`FilesystemStore`] with atomic whole-value writes.
 #[derive(Debug)]
@@ -55,18 +52,7 @@ impl AtomicFsStore {
     }
 }
 
-/// Writes `bytes` to `path` through a temporary file and a rename; fsyncs first if `durable`.
-pub(crate) fn write_atomic(path: &Path, bytes: &[u8], durable: bool) -> std::io::Result<()> {
-    let mut tmp = path.as_os_str().to_owned();
-    tmp.push(TMP_SUFFIX);
-    let mut file = fs::File::create(&tmp)?;
-    file.write_all(bytes)?;
-    if durable {
-        file.sync_all()?;
-    }
-    drop(file);
-    fs::rename(&tmp, path)
-}
+pub(crate) use crate::fsio::write_atomic;
 
 impl ReadableStorageTraits for AtomicFsStore {
     fn get_partial_many<'a>(

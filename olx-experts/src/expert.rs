@@ -1,17 +1,77 @@
-//! The interface of every scripted expert.
+//! The interface of every scripted expert, and how experts derive their per-episode
+//! randomness from a seed.
 
 use olx_core::env::Observation;
+use rand::SeedableRng;
+use rand_chacha::ChaCha8Rng;
 
 /// A scripted expert: maps the observation history of an episode to the next action.
 ///
 /// A *Markovian* expert's action depends only on the last two observations of the history
 /// (current and previous), so a fresh expert given those two frames acts exactly as one that
-/// saw the whole episode (tested by property tests).
+/// saw the whole episode (tested by property tests). A *non-Markovian* expert also carries
+/// hidden state (latent variables drawn at [`Expert::reset`], counters and a committed
+/// decision updated by each [`Expert::act`]): call `act` exactly once per control step.
 pub trait Expert: Send {
     /// The action for the newest observation `obs_history.last()` (oldest first). An empty
     /// history yields the expert's documented fallback action (of the env's action length).
+    /// A stateful expert advances its hidden state by one control step per call.
     fn act(&mut self, obs_history: &[Observation]) -> Vec<f64>;
 
-    /// Forgets everything about the current episode.
-    fn reset(&mut self);
+    /// Forgets everything about the current episode and starts a new one: an expert with
+    /// latent variables draws them from `seed` (see [`latent_rng`]); a deterministic Markovian
+    /// expert ignores it.
+    fn reset(&mut self, seed: u64);
+}
+
+/// An expert's random stream for the episode seeded by `seed`: ChaCha8 keyed by `seed` on
+/// stream `tag`. The envs draw their resets from stream 0 of the same seed, so an expert
+/// using a non-zero `tag` is independent of the env's randomness; distinct tags give
+/// independent streams (one per injection keeps ablations from shifting each other's draws).
+pub fn latent_rng(seed: u64, tag: u64) -> ChaCha8Rng {
+    let mut rng = ChaCha8Rng::seed_from_u64(seed);
+    rng.set_stream(tag);
+    rng
+}
+
+/// Mixes `parts` into `base` (SplitMix64 finalizer after each part): a seed for one of many
+/// sub-episodes, e.g. `derive_seed(policy_seed, &[env_slot, episode_in_slot])`. Different
+/// parts give unrelated seeds; the same parts always the same seed.
+pub fn derive_seed(base: u64, parts: &[u64]) -> u64 {
+    let mut h = base;
+    for &p in parts {
+        h ^= p.wrapping_add(0x9e37_79b9_7f4a_7c15).wrapping_add(h << 6);
+        h = h.wrapping_add(0x9e37_79b9_7f4a_7c15);
+        h = (h ^ (h >> 30)).wrapping_mul(0xbf58_476d_1ce4_e5b9);
+        h = (h ^ (h >> 27)).wrapping_mul(0x94d0_49bb_1331_11eb);
+        h ^= h >> 31;
+    }
+    h
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use rand::RngExt;
+
+    #[test]
+    fn derived_seeds_differ_by_part_and_repeat() {
+        let a = derive_seed(7, &[0, 0]);
+        assert_eq!(a, derive_seed(7, &[0, 0]));
+        assert_ne!(a, derive_seed(7, &[1, 0]));
+        assert_ne!(a, derive_seed(7, &[0, 1]));
+        assert_ne!(a, derive_seed(8, &[0, 0]));
+        assert_ne!(derive_seed(7, &[1, 0]), derive_seed(7, &[0, 1]));
+    }
+
+    #[test]
+    fn latent_streams_are_independent_of_stream_zero() {
+        let mut env_like = ChaCha8Rng::seed_from_u64(3);
+        let mut expert = latent_rng(3, 0x6e6d);
+        let a: u64 = env_like.random();
+        let b: u64 = expert.random();
+        assert_ne!(a, b);
+        let mut again = latent_rng(3, 0x6e6d);
+        assert_eq!(b, again.random::<u64>());
+    }
 }

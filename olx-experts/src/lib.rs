@@ -1,18 +1,21 @@
 //! olx-experts: scripted experts and demonstration generation.
 //!
-//! - [`Expert`]: the expert interface (observation history → action).
+//! - [`Expert`]: the expert interface (observation history → action; `reset(seed)` starts an
+//!   episode and draws the expert's latent variables, if any, from [`expert::latent_rng`]).
 //! - [`pusht::MarkovianPushExpert`]: a deterministic contact-point pushing planner for Push-T.
+//! - [`pusht::NonMarkovianPushExpert`]: that planner plus injected hidden state (latent plan,
+//!   sticky transitions, latent-count alignment maneuvers, idle pauses), each switchable in
+//!   [`pusht::NonMarkovianConfig`].
 //! - [`rollout::run_episode`]: one seeded expert episode in an [`olx_core::env::Env`].
 //! - [`demos::generate`]: seeded demos across threads (rayon), successful episodes only.
 //!
 //! Still to come: the Markovian FSM experts of the Panda scenes, their non-Markovian variants
-//! with injected hidden state (latent plans, sticky transitions, latent-count alignment
-//! maneuvers), Kitchen's chained subtask experts, HG-DAgger corrections, exploratory noise
-//! injection.
+//! (the same injections plus a sequential stored FSM state), Kitchen's chained subtask
+//! experts, HG-DAgger corrections, exploratory noise injection.
 
 pub mod demos;
 pub mod expert;
 pub mod pusht;
 pub mod rollout;
 
-pub use expert::Expert;
+pub use expert::{derive_seed, latent_rng, Expert};

@@ -28,15 +28,16 @@ pub struct Episode {
     pub actions: Vec<Vec<f64>>,
 }
 
-/// Resets `env` from `seed` and `expert`, then steps the expert's actions until the episode
-/// ends. The expert sees the whole history of the episode. Errors with the env's
+/// Resets `env` and `expert` from `seed` (the expert draws its latent variables, if any, from
+/// its own stream of the same seed), then steps the expert's actions until the episode ends.
+/// The expert sees the whole history of the episode. Errors with the env's
 /// [`EnvError`] (e.g. when the expert returns an action of the wrong length).
 pub fn run_episode(
     env: &mut dyn Env,
     expert: &mut dyn Expert,
     seed: u64,
 ) -> Result<Episode, EnvError> {
-    expert.reset();
+    expert.reset(seed);
     let mut observations = vec![env.reset(seed)?];
     let mut actions = Vec::new();
     loop {

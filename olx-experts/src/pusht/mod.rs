@@ -20,6 +20,16 @@
 //!
 //! The action is thus a function of the newest observation alone (trivially 2-Markovian); the
 //! previous observation is not needed.
+//!
+//! [`MarkovianPushExpert::plan`] exposes the step's [`Decision`] (approach candidate `i`, push
+//! on edge `e`, return, hold) with its target, and [`MarkovianPushExpert::target_for`] the
+//! target of any decision, so that [`non_markovian::NonMarkovianPushExpert`] can delay phase
+//! changes, and [`MarkovianPushExpert::with_offsets`] builds a planner with per-episode
+//! target offsets (its latent plan).
+
+pub mod non_markovian;
+
+pub use non_markovian::{NonMarkovianConfig, NonMarkovianPushExpert};
 
 use crate::expert::Expert;
 use olx_core::env::Observation;
@@ -74,6 +84,8 @@ impl Default for PushPlannerConfig {
 /// One candidate contact in the T frame.
 #[derive(Debug, Clone, Copy)]
 struct Candidate {
+    /// Index of the edge in [`TEE_OUTLINE`] (edge `i` runs from vertex `i` to `i + 1`).
+    edge: usize,
     /// Contact point on the T's edge.
     point: [f64; 2],
     /// Push direction (inward edge normal).
@@ -101,6 +113,54 @@ fn norm(a: [f64; 2]) -> f64 {
     a[0].hypot(a[1])
 }
 
+/// What the planner decided to do at one step (see [`MarkovianPushExpert::plan`]). Points
+/// and directions are in the T frame (m).
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub enum Decision {
+    /// Move around the T toward the pre-contact point of candidate contact `candidate`.
+    Approach {
+        /// Index of the candidate contact (see [`MarkovianPushExpert::n_candidates`]).
+        candidate: usize,
+    },
+    /// Push the T at `point` of edge `edge` along `dir` (the inward edge normal).
+    Push {
+        /// Index of the edge in the T outline ([`TEE_OUTLINE`]).
+        edge: usize,
+        /// Contact point on the edge (T frame, m).
+        point: [f64; 2],
+        /// Push direction (T frame, unit).
+        dir: [f64; 2],
+    },
+    /// Variant D: the T is placed; move the pusher back to its start.
+    Return,
+    /// Nothing to do (no candidate contact): keep the pusher where it is.
+    Hold,
+}
+
+impl Decision {
+    /// Whether two decisions are the same phase of the plan: an approach to the same
+    /// candidate, a push on the same edge (wherever along it), or both return or hold. A
+    /// change of phase is what the non-Markovian expert's sticky transitions delay.
+    pub fn same_phase(&self, other: &Decision) -> bool {
+        match (self, other) {
+            (Decision::Approach { candidate: a }, Decision::Approach { candidate: b }) => a == b,
+            (Decision::Push { edge: a, .. }, Decision::Push { edge: b, .. }) => a == b,
+            (Decision::Return, Decision::Return) | (Decision::Hold, Decision::Hold) => true,
+            _ => false,
+        }
+    }
+}
+
+/// A decision and where it puts the pusher next (world frame, m; before the per-step travel
+/// limit is applied).
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct Plan {
+    /// The decision.
+    pub decision: Decision,
+    /// The pusher target it leads to.
+    pub target: [f64; 2],
+}
+
 /// The Markovian Push-T expert (see the module docs). Output: variant M, a delta `[dx, dy]`
 /// (m, ≤ `max_travel` per axis); variant D, an absolute target `[x, y]` (m) at most
 /// `max_travel` from the measured pusher position.
@@ -112,6 +172,8 @@ pub struct MarkovianPushExpert {
     c_ls: f64,
     candidates: Vec<Candidate>,
     waypoints: Vec<[f64; 2]>,
+    /// Where variant D returns the pusher to (world frame; the pusher's start).
+    return_point: [f64; 2],
 }
 
 impl MarkovianPushExpert {
@@ -161,6 +223,7 @@ impl MarkovianPushExpert {
                 let pre = add(point, scale(out, standoff));
                 if tee_distance_local(pre) >= standoff - 1e-9 {
                     candidates.push(Candidate {
+                        edge: i,
                         point,
                         dir: scale(out, -1.0),
                         pre,
@@ -182,6 +245,7 @@ impl MarkovianPushExpert {
             }
         }
         Self {
+            return_point: task.pusher_start,
             task,
             cfg,
             com,
@@ -189,6 +253,55 @@ impl MarkovianPushExpert {
             candidates,
             waypoints,
         }
+    }
+
+    /// A copy whose targets carry per-episode offsets (the non-Markovian latent plan):
+    /// candidate `i`'s contact and pre-contact points slide by `contact_shift[i]` along their
+    /// edge (m; kept 6 mm from the edge's ends, and unshifted where the shifted pre-contact
+    /// point would come too close to the T), approach waypoint `j` moves outward, away from
+    /// the T, by `|waypoint_shift[j]|` (m), and variant D's return point moves by
+    /// `return_shift` (world frame, m). Missing entries mean no offset.
+    pub fn with_offsets(
+        &self,
+        contact_shift: &[f64],
+        waypoint_shift: &[f64],
+        return_shift: [f64; 2],
+    ) -> Self {
+        let mut out = self.clone();
+        let standoff = PUSHER_RADIUS + self.cfg.clearance + 0.006;
+        for (cand, &s) in out.candidates.iter_mut().zip(contact_shift) {
+            let (p0, p1) = (
+                TEE_OUTLINE[cand.edge],
+                TEE_OUTLINE[(cand.edge + 1) % TEE_OUTLINE.len()],
+            );
+            let e = sub(p1, p0);
+            let len = norm(e);
+            let t = scale(e, 1.0 / len);
+            let along = dot(sub(cand.point, p0), t);
+            let shifted = (along + s).clamp(0.006, (len - 0.006).max(0.006)) - along;
+            let pre = add(cand.pre, scale(t, shifted));
+            if tee_distance_local(pre) >= standoff - 1e-9 {
+                cand.point = add(cand.point, scale(t, shifted));
+                cand.pre = pre;
+            }
+        }
+        for (w, &s) in out.waypoints.iter_mut().zip(waypoint_shift) {
+            if let Some(n) = self.touching_any(*w) {
+                *w = add(*w, scale(n, s.abs()));
+            }
+        }
+        out.return_point = add(self.return_point, return_shift);
+        out
+    }
+
+    /// The planner tuning.
+    pub fn config(&self) -> &PushPlannerConfig {
+        &self.cfg
+    }
+
+    /// Number of approach waypoints around the T (see [`Self::with_offsets`]).
+    pub fn n_waypoints(&self) -> usize {
+        self.waypoints.len()
     }
 
     /// The Push-T config this expert plans for.
@@ -274,10 +387,12 @@ impl MarkovianPushExpert {
         (et / (tt.sqrt() * ee.max(1e-12)), et / tt)
     }
 
-    /// Closest point of the T outline to `p`, with the inward normal of its edge when that
-    /// point lies inside an edge (not at a corner).
-    fn touching(&self, p: [f64; 2]) -> Option<([f64; 2], [f64; 2], f64)> {
-        let mut best: Option<([f64; 2], [f64; 2], f64, bool)> = None;
+    /// Closest point of the T outline to `p`, with the inward normal of its edge and the
+    /// edge's index, when that point lies inside an edge (not at a corner).
+    fn touching(&self, p: [f64; 2]) -> Option<([f64; 2], [f64; 2], usize)> {
+        // (closest point, inward normal, distance, inside the edge, edge index)
+        type Closest = ([f64; 2], [f64; 2], f64, bool, usize);
+        let mut best: Option<Closest> = None;
         for i in 0..TEE_OUTLINE.len() {
             let (a, b) = (TEE_OUTLINE[i], TEE_OUTLINE[(i + 1) % TEE_OUTLINE.len()]);
             let e = sub(b, a);
@@ -288,53 +403,89 @@ impl MarkovianPushExpert {
             let interior = s * len > 0.004 && (1.0 - s) * len > 0.004;
             if best.is_none_or(|b| d < b.2) {
                 let t = scale(e, 1.0 / len);
-                best = Some((q, [-t[1], t[0]], d, interior));
+                best = Some((q, [-t[1], t[0]], d, interior, i));
             }
         }
-        let (q, inward, d, interior) = best?;
-        (interior && d < PUSHER_RADIUS + 0.006).then_some((q, inward, d))
+        let (q, inward, d, interior, edge) = best?;
+        (interior && d < PUSHER_RADIUS + 0.006).then_some((q, inward, edge))
     }
 
-    /// Where to put the pusher next (world frame), from the pusher position and T pose.
-    fn target(&self, pusher: [f64; 2], tee: Pose2) -> [f64; 2] {
+    /// The error twist `(Δx, Δy, L·Δθ)` (T frame) that the planner wants the T to move by.
+    fn error(&self, tee: Pose2) -> [f64; 3] {
+        let goal = self.task.goal;
+        let exy = tee.dir_to_local(sub(goal.to_world(self.com), tee.to_world(self.com)));
+        let dyaw = olx_tasks::pusht::geometry::wrap_angle(goal.yaw - tee.yaw);
+        [exy[0], exy[1], self.cfg.yaw_weight * dyaw]
+    }
+
+    /// Pusher target (world) of a push at `point` along `dir` (T frame): the pusher centre at
+    /// contact moved by the push length that best reduces the error `e`, clamped to
+    /// `[min_push, max_push]`.
+    fn push_target(
+        &self,
+        e: [f64; 3],
+        point: [f64; 2],
+        dir: [f64; 2],
+        min_push: f64,
+        tee: Pose2,
+    ) -> [f64; 2] {
+        let (_, push) = self.evaluate(e, point, dir);
+        let d = push.clamp(min_push, self.cfg.max_push);
+        let contact_centre = sub(point, scale(dir, PUSHER_RADIUS));
+        tee.to_world(add(contact_centre, scale(dir, d)))
+    }
+
+    /// The planner's decision for a pusher at `pusher` and a T at `tee` (world frame, m and
+    /// rad), with where it puts the pusher next (see the module docs). A function of these
+    /// two values alone.
+    pub fn plan(&self, pusher: [f64; 2], tee: Pose2) -> Plan {
         let c = &self.cfg;
         let p = tee.to_local(pusher);
         let goal = self.task.goal;
-        let com_w = tee.to_world(self.com);
-        let goal_com_w = goal.to_world(self.com);
-        let exy = tee.dir_to_local(sub(goal_com_w, com_w));
-        let dyaw = olx_tasks::pusht::geometry::wrap_angle(goal.yaw - tee.yaw);
         if self.task.variant == Variant::D {
+            let dyaw = olx_tasks::pusht::geometry::wrap_angle(goal.yaw - tee.yaw);
             let placed_tight =
                 tee.distance(&goal) <= c.return_position && dyaw.abs() <= c.return_yaw;
             let placed = tee.distance(&goal) <= self.task.position_tolerance * 0.95
                 && dyaw.abs() <= self.task.yaw_tolerance * 0.95;
             let clear = tee_distance_local(p) > PUSHER_RADIUS + c.clearance;
             if placed_tight || (placed && clear) {
-                return self.travel(p, tee.to_local(self.task.pusher_start), tee);
+                return Plan {
+                    decision: Decision::Return,
+                    target: self.travel(p, tee.to_local(self.return_point), tee),
+                };
             }
         }
-        let e = [exy[0], exy[1], c.yaw_weight * dyaw];
+        let e = self.error(tee);
         // Best candidate overall, including the approach cost.
-        let mut best: Option<(Candidate, f64, f64)> = None;
-        for cand in &self.candidates {
+        let mut best: Option<(usize, f64, f64)> = None;
+        for (i, cand) in self.candidates.iter().enumerate() {
             let (score, _) = self.evaluate(e, cand.point, cand.dir);
             let (_, len) = self.path_step(p, cand.pre);
             let total = score - c.path_cost * len;
             if best.is_none_or(|b| total > b.2) {
-                best = Some((*cand, score, total));
+                best = Some((i, score, total));
             }
         }
-        let Some((cand, best_score, _)) = best else {
-            return pusher;
+        let Some((index, best_score, _)) = best else {
+            return Plan {
+                decision: Decision::Hold,
+                target: pusher,
+            };
         };
+        let cand = self.candidates[index];
         // Keep pushing where the pusher is while that is still good enough.
-        if let Some((q, dir, _)) = self.touching(p) {
-            let (score, push) = self.evaluate(e, q, dir);
+        if let Some((q, dir, edge)) = self.touching(p) {
+            let (score, _) = self.evaluate(e, q, dir);
             if score >= c.keep_min_score.max(best_score - c.keep_margin) {
-                let d = push.clamp(c.min_push, c.max_push);
-                let contact_centre = sub(q, scale(dir, PUSHER_RADIUS));
-                return tee.to_world(add(contact_centre, scale(dir, d)));
+                return Plan {
+                    decision: Decision::Push {
+                        edge,
+                        point: q,
+                        dir,
+                    },
+                    target: self.push_target(e, q, dir, c.min_push, tee),
+                };
             }
         }
         // In the corridor in front of the chosen contact: push.
@@ -343,12 +494,62 @@ impl MarkovianPushExpert {
         let lateral = cross(cand.dir, rel).abs();
         let standoff = norm(sub(cand.pre, cand.point));
         if lateral < 0.004 && along <= 0.0 && along >= -(standoff + 0.008) {
-            let (_, push) = self.evaluate(e, cand.point, cand.dir);
-            let d = push.clamp(c.min_push, c.max_push);
-            let contact_centre = sub(cand.point, scale(cand.dir, PUSHER_RADIUS));
-            return tee.to_world(add(contact_centre, scale(cand.dir, d)));
+            return Plan {
+                decision: Decision::Push {
+                    edge: cand.edge,
+                    point: cand.point,
+                    dir: cand.dir,
+                },
+                target: self.push_target(e, cand.point, cand.dir, c.min_push, tee),
+            };
         }
-        self.travel(p, cand.pre, tee)
+        Plan {
+            decision: Decision::Approach { candidate: index },
+            target: self.travel(p, cand.pre, tee),
+        }
+    }
+
+    /// Where `decision` puts the pusher next (world frame) for the pusher at `pusher` and the
+    /// T at `tee`, even when [`Self::plan`] would now decide otherwise. Pushes use
+    /// `min_push` as the smallest push (m; the planner's own is
+    /// [`PushPlannerConfig::min_push`]). An approach to a candidate index that does not exist
+    /// holds the pusher where it is.
+    pub fn target_for(
+        &self,
+        decision: &Decision,
+        pusher: [f64; 2],
+        tee: Pose2,
+        min_push: f64,
+    ) -> [f64; 2] {
+        let p = tee.to_local(pusher);
+        match *decision {
+            Decision::Hold => pusher,
+            Decision::Return => self.travel(p, tee.to_local(self.return_point), tee),
+            Decision::Approach { candidate } => match self.candidates.get(candidate) {
+                Some(cand) => self.travel(p, cand.pre, tee),
+                None => pusher,
+            },
+            Decision::Push { point, dir, .. } => {
+                self.push_target(self.error(tee), point, dir, min_push, tee)
+            }
+        }
+    }
+
+    /// Number of candidate contacts (indices of [`Decision::Approach`]).
+    pub fn n_candidates(&self) -> usize {
+        self.candidates.len()
+    }
+
+    /// Pre-contact point and outward edge normal (T frame) of candidate `index`, if it exists.
+    pub fn pre_contact(&self, index: usize) -> Option<([f64; 2], [f64; 2])> {
+        self.candidates
+            .get(index)
+            .map(|c| (c.pre, scale(c.dir, -1.0)))
+    }
+
+    /// Edge (index into [`TEE_OUTLINE`]) of candidate `index`, if it exists.
+    pub fn candidate_edge(&self, index: usize) -> Option<usize> {
+        self.candidates.get(index).map(|c| c.edge)
     }
 
     /// Moves toward `goal` (T frame) around the T, leaving the grown T first if inside it.
@@ -390,18 +591,31 @@ impl MarkovianPushExpert {
         Some(scale(sub(p, q), 1.0 / d))
     }
 
-    /// The action for one observation (pusher in `proprio[0..2]`, T pose in `privileged`).
-    /// Returns a zero (M) or hold-position (D) action for an observation too short to read.
-    pub fn action(&self, obs: &Observation) -> Vec<f64> {
+    /// Reads the pusher position and the T pose (world frame) from an observation (pusher in
+    /// `proprio[0..2]`, T pose in `privileged[0..3]`); `None` when it is too short.
+    pub fn read(obs: &Observation) -> Option<([f64; 2], Pose2)> {
         if obs.proprio.len() < 2 || obs.privileged.len() < 3 {
-            return match self.task.variant {
-                Variant::M => vec![0.0, 0.0],
-                Variant::D => self.task.pusher_start.to_vec(),
-            };
+            return None;
         }
-        let pusher = [obs.proprio[0], obs.proprio[1]];
-        let tee = Pose2::new(obs.privileged[0], obs.privileged[1], obs.privileged[2]);
-        let target = self.target(pusher, tee);
+        Some((
+            [obs.proprio[0], obs.proprio[1]],
+            Pose2::new(obs.privileged[0], obs.privileged[1], obs.privileged[2]),
+        ))
+    }
+
+    /// The action used when an observation cannot be read: a zero delta (M) or the pusher's
+    /// start (D).
+    pub fn fallback_action(&self) -> Vec<f64> {
+        match self.task.variant {
+            Variant::M => vec![0.0, 0.0],
+            Variant::D => self.task.pusher_start.to_vec(),
+        }
+    }
+
+    /// The action that moves the pusher from `pusher` toward `target` (world frame, m): the
+    /// displacement, scaled down to at most `min(max_travel, max_delta)` per axis, as a delta
+    /// (M) or as the absolute target it reaches (D).
+    pub fn action_toward(&self, pusher: [f64; 2], target: [f64; 2]) -> Vec<f64> {
         let mut delta = sub(target, pusher);
         let m = delta[0].abs().max(delta[1].abs());
         let lim = self.cfg.max_travel.min(self.task.max_delta);
@@ -415,6 +629,15 @@ impl MarkovianPushExpert {
             Variant::D => add(pusher, delta).to_vec(),
         }
     }
+
+    /// The action for one observation (pusher in `proprio[0..2]`, T pose in `privileged`).
+    /// Returns [`Self::fallback_action`] for an observation too short to read.
+    pub fn action(&self, obs: &Observation) -> Vec<f64> {
+        match Self::read(obs) {
+            Some((pusher, tee)) => self.action_toward(pusher, self.plan(pusher, tee).target),
+            None => self.fallback_action(),
+        }
+    }
 }
 
 impl Expert for MarkovianPushExpert {
@@ -422,9 +645,10 @@ impl Expert for MarkovianPushExpert {
         match obs_history.last() {
             Some(obs) => self.action(obs),
             // Nothing to read: the same fallback as for a truncated observation.
-            None => self.action(&Observation::default()),
+            None => self.fallback_action(),
         }
     }
 
-    fn reset(&mut self) {}
+    /// Nothing to forget and no latent variables: the seed is unused.
+    fn reset(&mut self, _seed: u64) {}
 }

@@ -433,3 +433,83 @@ fn transition_interpolation_ramps_from_the_last_action() {
     }
     assert_eq!(applied.len(), expected.len());
 }
+
+/// `DiffusionAdapter::observe` appends frames without sampling: the chunk after
+/// act, observe, observe, act equals that of a `Policy` whose history was built by predictions
+/// on the same frames (the old, discarded-DDIM behaviour), bit for bit.
+#[test]
+fn diffusion_adapter_observe_builds_the_same_history_as_predictions() {
+    use olx::eval::{DiffusionAdapter, PolicyInputs};
+    use olx_policy::config::TrainConfig;
+    use olx_policy::policy::{EnvObs, Policy};
+    use olx_policy::train::mlp_denoiser::MlpDenoiserConfig;
+    use olx_policy::train::toy::reach_task;
+    use olx_policy::train::{InMemoryEpisodes, Trainer};
+
+    let (t_o, horizon) = (3, 6);
+    let dir = tempfile::tempdir().unwrap();
+    let src = InMemoryEpisodes::new(reach_task(4, 12, 1), 2, 2, t_o, horizon, 3).unwrap();
+    let mut model = MlpDenoiserConfig::small(t_o, horizon, 2, 2);
+    model.hidden = 32;
+    let mut tc = TrainConfig::laptop();
+    tc.num_epochs = 1;
+    tc.batch_size = 8;
+    tc.progress = false;
+    let ckpt = Trainer::new(model, tc, &src, dir.path(), candle_core::Device::Cpu)
+        .unwrap()
+        .train(&src, None, None)
+        .unwrap()
+        .latest;
+    let obs = |k: usize| Observation {
+        proprio: vec![0.1 * k as f64, 1.0 - 0.05 * k as f64],
+        ..Default::default()
+    };
+    let mut adapter = DiffusionAdapter::new(
+        Policy::<MlpDenoiserConfig>::load(&ckpt).unwrap(),
+        PolicyInputs::default(),
+    )
+    .unwrap();
+    adapter.reset(1).unwrap();
+    adapter.reset_env(0).unwrap();
+    adapter.act_subset(&[0], &[&obs(0)]).unwrap();
+    adapter.observe(&[0], &[&obs(1)]).unwrap();
+    adapter.observe(&[0], &[&obs(2)]).unwrap();
+    adapter.set_seed(5);
+    let got = adapter.act_subset(&[0], &[&obs(3)]).unwrap();
+
+    let mut reference = Policy::<MlpDenoiserConfig>::load(&ckpt).unwrap();
+    reference
+        .set_exec_horizon(reference.max_exec_horizon())
+        .unwrap();
+    reference.reset(1);
+    let f = |k: usize| {
+        EnvObs::low_dim(vec![
+            (0.1 * k as f64) as f32,
+            (1.0 - 0.05 * k as f64) as f32,
+        ])
+    };
+    for k in 0..3 {
+        reference.act(&[f(k)]).unwrap();
+    }
+    reference.set_seed(5);
+    let want = reference.act(&[f(3)]).unwrap();
+    assert_eq!(got.len(), 1);
+    assert_eq!(got[0].len(), want.steps);
+    for (k, a) in got[0].iter().enumerate() {
+        let w: Vec<f64> = want.action(0, k).iter().map(|&v| f64::from(v)).collect();
+        assert_eq!(a, &w, "action {k}");
+    }
+    // With query_frames_only the observed frames are dropped: another context, another chunk.
+    let mut strided = DiffusionAdapter::new(
+        Policy::<MlpDenoiserConfig>::load(&ckpt).unwrap(),
+        PolicyInputs::default(),
+    )
+    .unwrap()
+    .query_frames_only(true);
+    strided.reset(1).unwrap();
+    strided.act_subset(&[0], &[&obs(0)]).unwrap();
+    strided.observe(&[0], &[&obs(1)]).unwrap();
+    strided.observe(&[0], &[&obs(2)]).unwrap();
+    strided.set_seed(5);
+    assert_ne!(strided.act_subset(&[0], &[&obs(3)]).unwrap(), got);
+}

@@ -11,6 +11,12 @@
 //! ```text
 //! cargo run --release -p olx-policy --example bench_policy -- [--quick] [--rounds 3] [--torch PYTHON_WITH_TORCH]
 //! ```
+//!
+//! `--infer` instead times the inference API on the laptop net (FiLM `[64, 128, 256]`, low-dim,
+//! `T_o = 2`, horizon 16, from a checkpoint trained for one epoch on a toy task) at batch 1 and
+//! 50: `Policy::act_subset` against the bare DDIM-10 pass on a prebuilt conditioning (its floor;
+//! the difference is the per-call overhead), and `Policy::observe_subset` (a frame between two
+//! refills) against what it replaces, a prediction whose actions are discarded.
 
 use candle_core::{DType, Device, Result, Tensor};
 use candle_nn::{AdamW, Optimizer, ParamsAdamW, VarBuilder, VarMap};
@@ -196,8 +202,107 @@ fn torch_results(python: &str, rounds: usize, quick: bool) -> Option<Vec<(String
     Some(res)
 }
 
+/// The `--infer` mode (see the module doc).
+fn bench_inference(rounds: usize) -> std::result::Result<(), Box<dyn std::error::Error>> {
+    use olx_policy::config::TrainConfig;
+    use olx_policy::net::NetConfig;
+    use olx_policy::noise_model::{FrameFeatures, NoiseModel};
+    use olx_policy::policy::{sample_ddim, DiffusionPolicy, EnvObs};
+    use olx_policy::scheduler::{Ddim, NoiseSchedule};
+    use olx_policy::train::rng::SeededRng;
+    use olx_policy::train::toy::reach_task;
+    use olx_policy::train::{InMemoryEpisodes, Trainer};
+
+    let dir = tempfile::tempdir()?;
+    let net = NetConfig::laptop_lowdim(2, 2, 2);
+    let src = InMemoryEpisodes::new(reach_task(4, 20, 1), 2, 2, 2, net.horizon, 7)?;
+    let mut cfg = TrainConfig::laptop();
+    cfg.num_epochs = 1;
+    cfg.batch_size = 16;
+    cfg.val_batch_size = 16;
+    cfg.progress = false;
+    let ckpt = Trainer::new(net, cfg, &src, dir.path(), Device::Cpu)?
+        .train(&src, None, None)?
+        .latest;
+    let mut policy = DiffusionPolicy::load(&ckpt)?;
+    let meta = policy.meta().clone();
+    let ddim = Ddim::new(
+        NoiseSchedule::new(meta.train.scheduler.clone())?,
+        meta.train.num_inference_steps,
+    )?;
+    let model = olx_policy::checkpoint::load_model::<NetConfig>(
+        &ckpt,
+        olx_policy::checkpoint::WeightSet::Ema,
+        &Device::Cpu,
+    )?
+    .model;
+    println!("inference API, laptop net (FiLM [64,128,256], T_o 2, T 16), medians of {rounds}:");
+    let frame = |e: usize, k: usize| EnvObs::low_dim(vec![0.01 * e as f32, 0.05 * k as f32]);
+    for b in [1usize, 50] {
+        let envs: Vec<usize> = (0..b).collect();
+        policy.reset(b);
+        let mut k = 0usize;
+        let mut next = || {
+            k += 1;
+            envs.iter().map(|&e| frame(e, k)).collect::<Vec<_>>()
+        };
+        let hist = FrameFeatures {
+            long: Tensor::zeros((b, 2, 2), DType::F32, &Device::Cpu)?,
+            short: None,
+        };
+        let cond = model.condition(&hist, None, false)?;
+        let mut rng = SeededRng::new(1);
+        // Interleaved rounds (one warm-up), so load from other processes hits all three alike.
+        let (mut act, mut bare, mut observe, mut ratio) = (vec![], vec![], vec![], vec![]);
+        for round in 0..=rounds {
+            let o = next();
+            let t0 = Instant::now();
+            policy.act_subset(&envs, &o)?;
+            let ta = t0.elapsed().as_secs_f64() * 1e3;
+            let noise = rng.randn(&[b, 16, 2], &Device::Cpu)?;
+            let t0 = Instant::now();
+            sample_ddim(&model, &ddim, &cond, &noise)?;
+            let tb = t0.elapsed().as_secs_f64() * 1e3;
+            let o = next();
+            let t0 = Instant::now();
+            policy.observe_subset(&envs, &o)?;
+            let to = t0.elapsed().as_secs_f64() * 1e3;
+            if round > 0 {
+                act.push(ta);
+                bare.push(tb);
+                observe.push(to);
+                ratio.push(ta / tb);
+            }
+        }
+        let min = |v: &[f64]| v.iter().copied().fold(f64::INFINITY, f64::min);
+        let (act_min, bare_min, obs_min) = (min(&act), min(&bare), min(&observe));
+        let (act, bare, observe, ratio) =
+            (median(act), median(bare), median(observe), median(ratio));
+        println!(
+            "  batch {b:2}: act_subset median {act:.2} ms (min {act_min:.2}), bare DDIM-10 median \
+             {bare:.2} ms (min {bare_min:.2}); act/bare per round median {ratio:.3}x"
+        );
+        println!(
+            "            observe_subset median {observe:.3} ms (min {obs_min:.3}) vs a discarded \
+             prediction {act:.2} ms: {:.0}x cheaper",
+            act / observe
+        );
+    }
+    Ok(())
+}
+
 fn main() -> Result<()> {
     let args: Vec<String> = std::env::args().collect();
+    if args.iter().any(|a| a == "--infer") {
+        let rounds = args
+            .iter()
+            .position(|a| a == "--rounds")
+            .and_then(|i| args.get(i + 1))
+            .and_then(|r| r.parse().ok())
+            .unwrap_or(5usize)
+            .max(1);
+        return bench_inference(rounds).map_err(|e| candle_core::Error::Msg(e.to_string()));
+    }
     let quick = args.iter().any(|a| a == "--quick");
     let arg = |name: &str| {
         args.iter()

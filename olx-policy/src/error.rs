@@ -117,6 +117,14 @@ pub enum PolicyError {
         /// Where, e.g. `"training loss at step 17"`.
         what: String,
     },
+    /// The episode store, sampler or normalizer of `olx_core::dataset` failed (reading a
+    /// batch, an out-of-range window, a malformed store); the dataset error is the source.
+    #[error("dataset error: {0}")]
+    Dataset(#[from] olx_core::dataset::DatasetError),
+    /// A training source could not be built from a dataset (missing key, wrong kind, ...);
+    /// the source error is chained.
+    #[error("training source: {0}")]
+    Source(#[from] crate::train::SourceError),
     /// The dataset has too few samples for the requested batches.
     #[error("dataset too small: {what}")]
     DatasetTooSmall {

@@ -406,6 +406,10 @@ impl NoiseModel for DiffusionNet {
         self.cfg.n_short_steps()
     }
 
+    fn reseed(&self, seed: u64) {
+        self.rng.reseed(seed);
+    }
+
     /// Encodes with the long-range encoder and, for double-encoder policies, also with the
     /// short-range one (every given frame; the caller keeps the newest `T_s`).
     fn encode_frames(&self, frames: &Frames, train: bool) -> Result<FrameFeatures> {

@@ -55,6 +55,12 @@ pub trait NoiseModel {
     /// Number of newest frames the short-range encoder sees (`T_s`), or 0 without one.
     fn n_short_steps(&self) -> usize;
 
+    /// Restarts the network's own training randomness (random crops, dropouts) from `seed`.
+    /// The trainer calls it before every optimizer step with a seed derived from
+    /// `(train seed, global step)`, so a resumed run draws the same crops and dropout masks as
+    /// an uninterrupted one. Default: nothing (a deterministic network).
+    fn reseed(&self, _seed: u64) {}
+
     /// Encodes `N` frames independently. `train` enables random crops (center crops otherwise).
     fn encode_frames(&self, frames: &Frames, train: bool) -> Result<FrameFeatures>;
 

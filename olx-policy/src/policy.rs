@@ -8,6 +8,10 @@
 //! executable actions `pred[T_o−1 .. T_o−1+T_exec]`: index `T_o − 1` is the action aligned with
 //! the newest observation, indices below it are re-predicted past actions.
 //!
+//! Frames between two refills of an action queue go through [`Policy::observe_subset`]: one
+//! batched encoder call appends them to the histories without running the denoiser, so a
+//! rollout costs one DDIM pass per chunk, not per step.
+//!
 //! ```no_run
 //! use olx_policy::policy::{EnvObs, Policy};
 //! use olx_policy::train::mlp_denoiser::MlpDenoiserConfig;
@@ -32,7 +36,7 @@ use crate::config::ModelConfig;
 use crate::error::{PolicyError, Result};
 use crate::noise_model::{Conditioning, FrameFeatures, Frames, NoiseModel};
 use crate::scheduler::{Ddim, NoiseSchedule};
-use crate::train::data::Normalization;
+use crate::train::data::{MinMax, Normalization};
 use crate::train::rng::SeededRng;
 
 /// Runs DDIM from `noise` `(B, T, D_a)` with `model` under conditioning `cond` (eval mode),
@@ -134,6 +138,19 @@ pub struct Policy<C: ModelConfig> {
     n_exec: usize,
     rng: SeededRng,
     envs: Vec<EnvHistory>,
+    /// `(scale, offset)` of the low-dim normalizer, `(D_o,)` each, uploaded once at load.
+    low_dim_norm: Option<(Tensor, Tensor)>,
+    /// `(scale, offset)` of the action normalizer, `(D_a,)` each, uploaded once at load.
+    action_norm: (Tensor, Tensor),
+}
+
+/// Uploads a min–max normalizer's `(scale, offset)` vectors (`normalized = x·scale + offset`).
+fn norm_tensors(n: &MinMax, device: &Device) -> Result<(Tensor, Tensor)> {
+    let d = n.dim();
+    Ok((
+        Tensor::from_slice(n.scale(), d, device)?,
+        Tensor::from_slice(n.offset(), d, device)?,
+    ))
 }
 
 impl<C: ModelConfig> Policy<C> {
@@ -151,7 +168,14 @@ impl<C: ModelConfig> Policy<C> {
         let schedule = NoiseSchedule::new(meta.train.scheduler.clone())?;
         let ddim = Ddim::new(schedule, meta.train.num_inference_steps)?;
         let t_p = meta.n_pred_steps;
+        let low_dim_norm = match &meta.normalization.low_dim {
+            Some(n) => Some(norm_tensors(n, device)?),
+            None => None,
+        };
+        let action_norm = norm_tensors(&meta.normalization.action, device)?;
         Ok(Self {
+            low_dim_norm,
+            action_norm,
             model: loaded.model,
             n_exec: t_p.min(8),
             meta,
@@ -244,9 +268,27 @@ impl<C: ModelConfig> Policy<C> {
 
     /// Actions for the environments `env_indices` only (e.g. those whose action queue ran out);
     /// `obs[j]` is the newest frame of environment `env_indices[j]`. Other environments'
-    /// histories are untouched.
+    /// histories are untouched. Errors as [`Policy::observe_subset`].
     pub fn act_subset(&mut self, env_indices: &[usize], obs: &[EnvObs]) -> Result<ActionChunk> {
         Ok(self.predict_subset(env_indices, obs)?.exec)
+    }
+
+    /// Appends `obs[j]`, the newest frame of environment `env_indices[j]`, to that
+    /// environment's feature history without sampling actions: the new frames are encoded in
+    /// one batched encoder call, the denoiser does not run and no sampling noise is drawn. The
+    /// first frame after [`Policy::reset`] / [`Policy::reset_env`] pads the history with `T_o`
+    /// copies, exactly as in [`Policy::act_subset`], so a history built here equals one built by
+    /// predictions on the same frames. Errors: [`PolicyError::ShapeMismatch`] when
+    /// `obs.len() != env_indices.len()`, an index repeats, or a frame has the wrong low-dim
+    /// length or image count/shape; [`PolicyError::EnvIndex`] for an index `≥ n_envs`.
+    pub fn observe_subset(&mut self, env_indices: &[usize], obs: &[EnvObs]) -> Result<()> {
+        self.check_query(env_indices, obs)?;
+        if obs.is_empty() {
+            return Ok(());
+        }
+        let frames = self.frames(obs)?;
+        let feats = self.model.encode_frames(&frames, false)?;
+        self.append_history(env_indices, &feats)
     }
 
     /// Like [`Policy::act_subset`], also returning the whole `T`-step prediction.
@@ -266,15 +308,17 @@ impl<C: ModelConfig> Policy<C> {
                 exec: empty,
             });
         }
+        let extra = self.extra(obs)?;
         let frames = self.frames(obs)?;
         let feats = self.model.encode_frames(&frames, false)?;
-        let history = self.push_history(env_indices, &feats)?;
-        let extra = self.extra(obs)?;
+        self.append_history(env_indices, &feats)?;
+        let history = self.stack_history(env_indices)?;
         let cond = self.model.condition(&history, extra.as_ref(), false)?;
         let (t, da) = (self.horizon(), self.model.action_dim());
         let noise = self.rng.randn(&[b, t, da], &self.device)?;
         let x = sample_ddim(&self.model, &self.ddim, &cond, &noise)?;
-        let pred = self.meta.normalization.action.unnormalize(&x)?;
+        let (scale, offset) = &self.action_norm;
+        let pred = x.broadcast_sub(offset)?.broadcast_div(scale)?;
         let data: Vec<f32> = pred.flatten_all()?.to_vec1()?;
         let start = self.n_obs_steps() - 1;
         let mut exec = Vec::with_capacity(b * self.n_exec * da);
@@ -302,7 +346,7 @@ impl<C: ModelConfig> Policy<C> {
     fn check_query(&self, env_indices: &[usize], obs: &[EnvObs]) -> Result<()> {
         if env_indices.len() != obs.len() {
             return Err(PolicyError::ShapeMismatch {
-                what: "act_subset".into(),
+                what: "observations for the queried environments".into(),
                 expected: format!("one observation per index ({} indices)", env_indices.len()),
                 found: format!("{} observations", obs.len()),
             });
@@ -315,7 +359,7 @@ impl<C: ModelConfig> Policy<C> {
             }
             if seen[i] {
                 return Err(PolicyError::ShapeMismatch {
-                    what: "act_subset indices".into(),
+                    what: "queried environment indices".into(),
                     expected: "distinct environment indices".into(),
                     found: format!("{i} repeated"),
                 });
@@ -325,10 +369,11 @@ impl<C: ModelConfig> Policy<C> {
         Ok(())
     }
 
+    /// Packs the frames into batched tensors (low-dim normalized with the cached normalizer).
     fn frames(&self, obs: &[EnvObs]) -> Result<Frames> {
         let b = obs.len();
-        let low_dim = match &self.meta.normalization.low_dim {
-            Some(norm) => {
+        let low_dim = match (&self.meta.normalization.low_dim, &self.low_dim_norm) {
+            (Some(norm), Some((scale, offset))) => {
                 let d = norm.dim();
                 let mut v = Vec::with_capacity(b * d);
                 for (i, o) in obs.iter().enumerate() {
@@ -343,11 +388,23 @@ impl<C: ModelConfig> Policy<C> {
                         }
                     }
                 }
-                Some(norm.normalize(&Tensor::from_vec(v, (b, d), &self.device)?)?)
+                let x = Tensor::from_vec(v, (b, d), &self.device)?;
+                Some(x.broadcast_mul(scale)?.broadcast_add(offset)?)
             }
-            None => None,
+            _ => None,
         };
         let n_cam = obs[0].images.len();
+        if let Some((i, o)) = obs
+            .iter()
+            .enumerate()
+            .find(|(_, o)| o.images.len() != n_cam)
+        {
+            return Err(PolicyError::ShapeMismatch {
+                what: format!("camera images of observation {i}"),
+                expected: format!("{n_cam} images (as observation 0)"),
+                found: o.images.len().to_string(),
+            });
+        }
         let mut images = Vec::with_capacity(n_cam);
         for c in 0..n_cam {
             let (h, w) = (obs[0].images[c].height, obs[0].images[c].width);
@@ -376,6 +433,13 @@ impl<C: ModelConfig> Policy<C> {
 
     fn extra(&self, obs: &[EnvObs]) -> Result<Option<Tensor>> {
         let Some(first) = &obs[0].extra else {
+            if let Some(i) = obs.iter().position(|o| o.extra.is_some()) {
+                return Err(PolicyError::ShapeMismatch {
+                    what: format!("extra conditioning of observation {i}"),
+                    expected: "none (observation 0 has none)".into(),
+                    found: "a vector".into(),
+                });
+            }
             return Ok(None);
         };
         let d = first.len();
@@ -395,48 +459,58 @@ impl<C: ModelConfig> Policy<C> {
         Ok(Some(Tensor::from_vec(v, (obs.len(), d), &self.device)?))
     }
 
-    /// Appends each queried env's new features (padding a fresh history with copies) and stacks
-    /// the histories into `(B, T_o, F)` / `(B, T_s, F_s)`.
-    fn push_history(
-        &mut self,
-        env_indices: &[usize],
-        feats: &FrameFeatures,
-    ) -> Result<FrameFeatures> {
+    /// Appends row `j` of the new per-frame features `(B, F)` to environment `env_indices[j]`'s
+    /// history, padding a fresh history with `T_o` (long) / `T_s` (short) copies.
+    fn append_history(&mut self, env_indices: &[usize], feats: &FrameFeatures) -> Result<()> {
         let t_o = self.n_obs_steps();
         let t_s = self.model.n_short_steps().min(t_o);
-        let mut longs = Vec::with_capacity(env_indices.len());
-        let mut shorts = Vec::with_capacity(env_indices.len());
-        for (j, &i) in env_indices.iter().enumerate() {
-            let h = &mut self.envs[i];
-            let f = feats.long.get(j)?;
-            if h.long.is_empty() {
-                h.long.extend(std::iter::repeat_n(f.clone(), t_o));
+        fn push(h: &mut VecDeque<Tensor>, f: Tensor, len: usize) {
+            if h.is_empty() {
+                h.extend(std::iter::repeat_n(f, len));
             } else {
-                h.long.push_back(f);
-                while h.long.len() > t_o {
-                    h.long.pop_front();
+                h.push_back(f);
+                while h.len() > len {
+                    h.pop_front();
                 }
-            }
-            longs.push(Tensor::stack(h.long.make_contiguous(), 0)?);
-            if let Some(s) = &feats.short {
-                let f = s.get(j)?;
-                if h.short.is_empty() {
-                    h.short.extend(std::iter::repeat_n(f.clone(), t_s));
-                } else {
-                    h.short.push_back(f);
-                    while h.short.len() > t_s {
-                        h.short.pop_front();
-                    }
-                }
-                shorts.push(Tensor::stack(h.short.make_contiguous(), 0)?);
             }
         }
+        for (j, &i) in env_indices.iter().enumerate() {
+            let long = feats.long.get(j)?;
+            let short = match &feats.short {
+                Some(s) => Some(s.get(j)?),
+                None => None,
+            };
+            let h = &mut self.envs[i];
+            push(&mut h.long, long, t_o);
+            if let Some(f) = short {
+                push(&mut h.short, f, t_s);
+            }
+        }
+        Ok(())
+    }
+
+    /// Stacks the histories of `env_indices` into `(B, T_o, F)` / `(B, T_s, F_s)` with one
+    /// stack per encoder (the per-frame tensors are shared, not copied, until then).
+    fn stack_history(&self, env_indices: &[usize]) -> Result<FrameFeatures> {
+        let b = env_indices.len();
+        let long: Vec<&Tensor> = env_indices
+            .iter()
+            .flat_map(|&i| self.envs[i].long.iter())
+            .collect();
+        let short: Vec<&Tensor> = env_indices
+            .iter()
+            .flat_map(|&i| self.envs[i].short.iter())
+            .collect();
+        let stack = |v: &[&Tensor]| -> Result<Tensor> {
+            let n = v.len() / b.max(1);
+            Ok(Tensor::stack(v, 0)?.reshape((b, n, ()))?)
+        };
         Ok(FrameFeatures {
-            long: Tensor::stack(&longs, 0)?,
-            short: if shorts.is_empty() {
+            long: stack(&long)?,
+            short: if short.is_empty() {
                 None
             } else {
-                Some(Tensor::stack(&shorts, 0)?)
+                Some(stack(&short)?)
             },
         })
     }

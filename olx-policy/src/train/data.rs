@@ -72,6 +72,16 @@ impl MinMax {
         self.scale.len()
     }
 
+    /// Per-dimension scale `s` of `normalized = x·s + o` (`dim` values).
+    pub fn scale(&self) -> &[f32] {
+        &self.scale
+    }
+
+    /// Per-dimension offset `o` of `normalized = x·s + o` (`dim` values).
+    pub fn offset(&self) -> &[f32] {
+        &self.offset
+    }
+
     fn params(&self, x: &Tensor) -> Result<(Tensor, Tensor)> {
         let d = self.dim();
         if x.dims().last() != Some(&d) {

@@ -1,6 +1,8 @@
 //! A small seeded RNG (xoshiro256++) whose whole state is four `u64`, so training can save it
 //! in a checkpoint and resume bit-exactly. candle's CPU RNG cannot be seeded; every random
 //! number of the diffusion machinery (shuffles, timesteps, noise, weight init) comes from here.
+//! The network's own crops and dropouts use [`crate::nn::SharedRng`], which the trainer reseeds
+//! before every step from [`SeededRng::stream_seed`]`(seed, "net", global_step)`.
 
 use candle_core::{Device, Tensor};
 use serde::{Deserialize, Serialize};
@@ -42,6 +44,14 @@ impl SeededRng {
             h = h.wrapping_mul(0x0100_0000_01b3);
         }
         Self::new(seed ^ h.rotate_left(17))
+    }
+
+    /// A 64-bit seed for item `index` of the named stream `(seed, name)`, e.g. the seed of the
+    /// network's crops and dropouts at optimizer step `index`. Distinct indices give unrelated
+    /// seeds; the same arguments always give the same seed, so nothing needs checkpointing.
+    pub fn stream_seed(seed: u64, name: &str, index: u64) -> u64 {
+        let mut base = Self::derived(seed, name).next_u64() ^ index;
+        splitmix64(&mut base)
     }
 
     /// Next 64 random bits.

@@ -10,7 +10,9 @@
 //! noise) and the MSE against the true actions (raw units, full horizon) is recorded; every
 //! `checkpoint_every` epochs a checkpoint is written to `<out>/checkpoints/`: `latest` always,
 //! and `epoch=EEEE-val_ddim_mse=X` while it ranks in the top k. A run resumed from a checkpoint
-//! continues bit-exactly on CPU.
+//! continues bit-exactly on CPU: the trainer's RNG (shuffles, timesteps, noise) is saved in the
+//! checkpoint, and the network's own generator (random crops, dropouts) is reseeded before every
+//! step from `(seed, global_step)` (stream [`NET_RNG_STREAM`]), so it needs no saving.
 
 use std::collections::BTreeMap;
 use std::path::{Path, PathBuf};
@@ -29,6 +31,10 @@ use crate::error::{PolicyError, Result};
 use crate::noise_model::{FrameFeatures, Frames, NoiseModel};
 use crate::policy::sample_ddim;
 use crate::scheduler::{Ddim, NoiseSchedule};
+
+/// Name of the [`SeededRng::stream_seed`] stream that reseeds the network's own randomness
+/// (random crops, short-range and attention dropout) before every optimizer step.
+pub const NET_RNG_STREAM: &str = "net";
 
 /// What a training run did.
 #[derive(Debug, Clone)]
@@ -455,6 +461,13 @@ impl<C: ModelConfig> Trainer<C> {
 
     fn train_step(&mut self, batch: &Batch, lr: f64, n_train_t: usize) -> Result<f64> {
         let model = &self.model;
+        // The network's crops and dropouts draw from its own generator, which the checkpoint
+        // does not hold: restart it from (seed, step) so a resumed run draws the same.
+        model.reseed(SeededRng::stream_seed(
+            self.cfg.seed,
+            NET_RNG_STREAM,
+            self.opt.step_count(),
+        ));
         let hist = encode_window(
             model,
             &self.norm,

@@ -289,14 +289,6 @@ impl SequenceSource {
     }
 }
 
-fn dataset_err(e: DatasetError) -> PolicyError {
-    PolicyError::ShapeMismatch {
-        what: "dataset batch".into(),
-        expected: "window indices below the number of windows".into(),
-        found: e.to_string(),
-    }
-}
-
 fn missing_in_batch(key: &str) -> PolicyError {
     PolicyError::ShapeMismatch {
         what: format!("sampled batch key `{key}`"),
@@ -311,7 +303,7 @@ impl BatchSource for SequenceSource {
     }
 
     fn batch(&self, indices: &[usize], device: &Device) -> Result<Batch> {
-        let mut raw = self.sampler.batch(indices).map_err(dataset_err)?;
+        let mut raw = self.sampler.batch(indices)?;
         let b = indices.len();
         let t_o = self.sampler.config().n_obs_steps;
         let low_dim = if self.keys.low_dim.is_empty() {

@@ -21,7 +21,7 @@
   <visual>
     <global offwidth="640" offheight="480"/>
     <quality shadowsize="1024" offsamples="0"/>
-    <headlight ambient="0.4 0.4 0.4" diffuse="0.6 0.6 0.6" specular="0.1 0.1 0.1"/>
+    <headlight ambient="0.3 0.3 0.3" diffuse="0.4 0.4 0.4" specular="0.1 0.1 0.1"/>
   </visual>
 
   <asset>
@@ -29,7 +29,7 @@
              width="256" height="256"/>
     <material name="table" texture="grid" texrepeat="8 8" reflectance="0"/>
     <material name="tee" rgba="0.85 0.35 0.25 1"/>
-    <material name="goal" rgba="0.2 0.8 0.3 0.35"/>
+    <material name="goal" rgba="0.2 0.8 0.3 0.5"/>
     <material name="pusher" rgba="0.2 0.3 0.85 1"/>
   </asset>
 
@@ -57,7 +57,9 @@
       <camera name="wrist" pos="-0.06 0 0.16" xyaxes="0 -1 0 1 0 0" fovy="80"/>
     </body>
 
-    <body name="tee" pos="-0.156 -0.1 0.0201">
+    <!-- The MJCF default pose of the T is off the goal, so a render of the bare model (before
+         any reset, e.g. examples/render_scene) shows both; every reset places the T anyway. -->
+    <body name="tee" pos="0 0.1 0.0201">
       <freejoint name="tee"/>
       <geom name="tee_bar" type="box" size="0.1 0.025 0.02" pos="0 -0.0375 0" material="tee"
             mass="0.0571428571" friction="0.5 0.005 0.0001" contype="3" conaffinity="3"/>
@@ -66,11 +68,14 @@
       <site name="tee" pos="0 0 0" size="0.004"/>
     </body>
 
-    <body name="goal" mocap="true" pos="-0.156 -0.1 0.0001">
-      <geom name="goal_bar" type="box" size="0.1 0.025 0.0001" pos="0 -0.0375 0" material="goal"
-            contype="0" conaffinity="0"/>
-      <geom name="goal_stem" type="box" size="0.025 0.075 0.0001" pos="0 0.0625 0" material="goal"
-            contype="0" conaffinity="0"/>
+    <!-- Goal marker, visual only (no collision; a mocap body, so its mass is irrelevant): a
+         1 mm thick, semi-transparent green T whose underside sits 0.5 mm above the table top,
+         so it does not z-fight with the plane; the task places the mocap body at z = 0. -->
+    <body name="goal" mocap="true" pos="-0.156 -0.1 0">
+      <geom name="goal_bar" type="box" size="0.1 0.025 0.0005" pos="0 -0.0375 0.001"
+            material="goal" contype="0" conaffinity="0"/>
+      <geom name="goal_stem" type="box" size="0.025 0.075 0.0005" pos="0 0.0625 0.001"
+            material="goal" contype="0" conaffinity="0"/>
     </body>
   </worldbody>
 

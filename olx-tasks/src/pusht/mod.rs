@@ -9,6 +9,12 @@
 //! pose (x, y, yaw) of the T frame (see [`geometry::TEE_RECTS`]). The goal pose is fixed per
 //! variant and published by [`PushT::config`].
 //!
+//! Images (feature `render`): with [`PushTConfig::images`] set, every observation also carries
+//! one RGB8 [`CameraFrame`](olx_core::env::CameraFrame) per configured camera, in order, and the
+//! spec publishes each as `"<camera>_image"` of shape `[height, width, 3]`. Frames are rendered
+//! by a per-thread renderer cache (see [`crate::camera`]), so a `PushT` stays `Send` and
+//! parallel envs each render with their own thread's GL context.
+//!
 //! ```
 //! use olx_core::env::Env;
 //! use olx_tasks::pusht::{PushT, Variant};
@@ -26,7 +32,9 @@ pub mod overlap;
 pub mod task;
 
 pub use geometry::Pose2;
-pub use task::{PushTConfig, PushTTask, Variant};
+pub use task::{ImageObsConfig, PushTConfig, PushTTask, Variant};
+
+use crate::camera::CameraRig;
 
 use olx_core::env::{ArraySpec, Env, EnvError, EnvSpec, EnvState, Observation, Step};
 use olx_core::mj::{self, BodyId, Data, JointId, Model};
@@ -65,6 +73,7 @@ pub struct PushT {
     data: Data,
     ids: Ids,
     workspace: [[f64; 2]; 2],
+    cameras: Option<CameraRig>,
     step: usize,
     started: bool,
     done: bool,
@@ -80,7 +89,11 @@ impl PushT {
     /// A Push-T env for `config` on a shared model (from [`load_model`]; envs on the same model
     /// can exchange snapshots). Errors with [`EnvError::Physics`] when the model lacks the
     /// scene's joints or bodies, and [`EnvError::InvalidSpec`] for a config with zero
-    /// `substeps`, zero `max_steps` or a non-positive `max_delta`.
+    /// `substeps`, zero `max_steps` or a non-positive `max_delta`, and for image observations
+    /// that cannot be served (built without the `render` feature, an unknown or repeated
+    /// camera — the message lists the model's cameras —, an empty camera list, or a size
+    /// outside the model's offscreen buffer; see [`CameraRig::new`]). No GL context is made
+    /// here: the renderer is created on the first observation.
     pub fn with_model(config: PushTConfig, model: Arc<Model>) -> Result<Self, EnvError> {
         if config.substeps == 0
             || config.max_steps == 0
@@ -125,8 +138,18 @@ impl PushT {
             )?,
             Variant::D => ArraySpec::new("action", workspace[0].to_vec(), workspace[1].to_vec())?,
         };
+        let cameras = match &config.images {
+            Some(im) => Some(CameraRig::new(
+                "PushTConfig.images",
+                &model,
+                im.width,
+                im.height,
+                &im.cameras,
+            )?),
+            None => None,
+        };
         let pi = std::f64::consts::PI;
-        let spec = EnvSpec {
+        let mut spec = EnvSpec {
             name: match config.variant {
                 Variant::M => "PushT-M".into(),
                 Variant::D => "PushT-D".into(),
@@ -147,6 +170,9 @@ impl PushT {
             control_hz: 1.0 / (model.timestep() * config.substeps as f64),
             max_steps: config.max_steps,
         };
+        if let Some(rig) = &cameras {
+            spec.observation.extend(rig.specs());
+        }
         let data = Data::new(&model)?;
         Ok(Self {
             task: PushTTask::new(config),
@@ -154,6 +180,7 @@ impl PushT {
             data,
             ids,
             workspace,
+            cameras,
             step: 0,
             started: false,
             done: false,
@@ -173,6 +200,11 @@ impl PushT {
     /// The simulation (read-only: for rendering and inspection).
     pub fn data(&self) -> &Data {
         &self.data
+    }
+
+    /// The cameras of the image observations (`None` when images are off).
+    pub fn cameras(&self) -> Option<&CameraRig> {
+        self.cameras.as_ref()
     }
 
     /// Steps taken in the current episode.
@@ -209,10 +241,14 @@ impl PushT {
     fn observe(&self) -> Result<Observation, EnvError> {
         let p = self.pusher_xy()?;
         let t = self.tee_pose()?;
+        let images = match &self.cameras {
+            Some(rig) => rig.render(&self.data)?,
+            None => Vec::new(),
+        };
         Ok(Observation {
             proprio: vec![p[0], p[1], 0.0],
             privileged: vec![t.x, t.y, t.yaw],
-            images: Vec::new(),
+            images,
         })
     }
 
@@ -242,7 +278,7 @@ impl PushT {
         self.data.ctrl_mut().copy_from_slice(&c.pusher_start);
         let (gs, gc) = (c.goal.yaw / 2.0).sin_cos();
         let m = self.ids.goal_mocap;
-        self.data.mocap_pos_mut()[3 * m..3 * m + 3].copy_from_slice(&[c.goal.x, c.goal.y, 0.0001]);
+        self.data.mocap_pos_mut()[3 * m..3 * m + 3].copy_from_slice(&[c.goal.x, c.goal.y, 0.0]);
         self.data.mocap_quat_mut()[4 * m..4 * m + 4].copy_from_slice(&[gc, 0.0, 0.0, gs]);
         self.data.forward()?;
         self.step = 0;

@@ -42,6 +42,37 @@ pub struct PushTConfig {
     pub yaw_tolerance: f64,
     /// Variant D: how close the pusher must be to its start (m).
     pub pusher_tolerance: f64,
+    /// Camera images in every observation (needs olx-tasks' `render` feature); `None` (the
+    /// default) for state-only observations.
+    #[serde(default)]
+    pub images: Option<ImageObsConfig>,
+}
+
+/// Which cameras a Push-T observation renders, and at what size.
+///
+/// The paper's Push-T policies see an overhead view and a pusher-mounted view; the MJCF's
+/// cameras are `overhead`, `front` and `wrist` (on the pusher). Every field has a serde
+/// default, so `images = {}` in a TOML config asks for the laptop preset.
+#[derive(Debug, Clone, PartialEq, Eq, Serialize, Deserialize)]
+#[serde(default)]
+pub struct ImageObsConfig {
+    /// Image width in pixels (at most the model's offscreen width, 640).
+    pub width: u32,
+    /// Image height in pixels (at most the model's offscreen height, 480).
+    pub height: u32,
+    /// MJCF camera names, in the order of `Observation::images`.
+    pub cameras: Vec<String>,
+}
+
+impl Default for ImageObsConfig {
+    /// The laptop preset: 96 x 96, cameras `overhead` and `wrist`.
+    fn default() -> Self {
+        Self {
+            width: 96,
+            height: 96,
+            cameras: vec!["overhead".into(), "wrist".into()],
+        }
+    }
 }
 
 impl PushTConfig {
@@ -59,7 +90,14 @@ impl PushTConfig {
             position_tolerance: 0.015,
             yaw_tolerance: 3.5_f64.to_radians(),
             pusher_tolerance: 0.04,
+            images: None,
         }
+    }
+
+    /// The same config with image observations `images` (builder style).
+    pub fn with_images(mut self, images: ImageObsConfig) -> Self {
+        self.images = Some(images);
+        self
     }
 
     /// The Drake layout on the same table: goal at (−0.156, −0.1) with the stem pointing −y

@@ -14,6 +14,13 @@ pub use olx_experts as experts;
 pub use olx_policy as policy;
 pub use olx_tasks as tasks;
 
+pub mod catalog;
+pub mod cli;
+pub mod demos;
 pub mod eval;
+pub mod evaluate;
 pub mod plot;
+pub mod quickstart;
 pub mod report;
+pub mod training;
+pub mod video;

@@ -191,3 +191,28 @@ fn seeded_init_is_reproducible_and_follows_hints() {
     assert!(b.iter().all(|v| v.abs() <= 0.125 + 1e-6));
     assert!(b.iter().any(|v| v.abs() > 0.06));
 }
+
+/// The optimizer's moments and the EMA weights must not record a computation graph: each would
+/// keep the previous step's tensors (and the gradients' graph) alive, so memory would grow with
+/// every step of a long run.
+#[test]
+fn optimizer_and_ema_state_hold_no_graph() {
+    let w = var(&[1.0, -2.0]);
+    let mut params = BTreeMap::new();
+    params.insert("w".to_string(), w.clone());
+    let mut opt = AdamW::new(params, AdamWConfig::default()).unwrap();
+    let list = vec![("w".to_string(), w.clone())];
+    let mut ema = Ema::new(&list, EmaConfig::default()).unwrap();
+    for _ in 0..3 {
+        let loss = (w.as_tensor().sqr().unwrap().sum_all().unwrap() * 0.5).unwrap();
+        let grads = loss.backward().unwrap();
+        opt.step(&grads, 1e-2).unwrap();
+        ema.update(&list).unwrap();
+    }
+    for (name, t) in opt.state_tensors() {
+        assert!(!t.track_op(), "optimizer state {name} tracks a graph");
+    }
+    for (name, t) in ema.weights() {
+        assert!(!t.track_op(), "EMA weight {name} tracks a graph");
+    }
+}

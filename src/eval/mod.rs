@@ -29,6 +29,7 @@
 
 mod error;
 mod policy;
+mod record;
 mod rollout;
 mod sweep;
 
@@ -36,5 +37,6 @@ pub use error::EvalError;
 pub use policy::{
     Chunk, ChunkPolicy, DiffusionAdapter, ExpertPolicy, HistoryPolicy, ObsField, PolicyInputs,
 };
+pub use record::RecordingEnv;
 pub use rollout::{rollout, EpisodeOutcome, RolloutConfig, RolloutOutput, RolloutStats};
 pub use sweep::{sweep, sweep_seeds, PolicyEntry, SweepConfig, SweepSummary};

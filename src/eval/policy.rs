@@ -216,10 +216,17 @@ where
 /// factory), acting on the last `t_o` observations (padded at reset). Each call returns a chunk
 /// of one action, so experts run closed loop (`T_exec = 1`; a longer `T_exec` is a
 /// [`EvalError::ChunkTooShort`] error).
+///
+/// Expert seeds: the `n`-th [`ChunkPolicy::reset_env`] of slot `env` resets that slot's expert
+/// with [`olx_experts::derive_seed`]`(seed, &[env, n])`, `seed` being the last
+/// [`ChunkPolicy::set_seed`] (0 before any), so experts with latent variables draw fresh ones
+/// every episode, reproducibly for a given loop.
 pub struct ExpertPolicy<X, M> {
     histories: Histories,
     experts: Vec<X>,
     make: M,
+    seed: u64,
+    episodes: Vec<u64>,
 }
 
 impl<X: Expert, M: FnMut() -> X> ExpertPolicy<X, M> {
@@ -229,6 +236,8 @@ impl<X: Expert, M: FnMut() -> X> ExpertPolicy<X, M> {
             histories: Histories::new(t_o.max(1)),
             experts: Vec::new(),
             make,
+            seed: 0,
+            episodes: Vec::new(),
         }
     }
 }
@@ -243,12 +252,19 @@ impl<X: Expert, M: FnMut() -> X> ChunkPolicy for ExpertPolicy<X, M> {
     fn reset(&mut self, n_envs: usize) -> Result<(), EvalError> {
         self.histories.slots = vec![VecDeque::new(); n_envs];
         self.experts = (0..n_envs).map(|_| (self.make)()).collect();
+        self.episodes = vec![0; n_envs];
         Ok(())
     }
     fn reset_env(&mut self, env: usize) -> Result<(), EvalError> {
         self.histories.slot(env)?.clear();
-        self.experts[env].reset();
+        let n = self.episodes[env];
+        self.episodes[env] += 1;
+        let seed = olx_experts::derive_seed(self.seed, &[env as u64, n]);
+        self.experts[env].reset(seed);
         Ok(())
+    }
+    fn set_seed(&mut self, seed: u64) {
+        self.seed = seed;
     }
     fn observe(&mut self, envs: &[usize], obs: &[&Observation]) -> Result<(), EvalError> {
         check_lengths(envs, obs)?;
@@ -276,18 +292,35 @@ impl<X: Expert, M: FnMut() -> X> ChunkPolicy for ExpertPolicy<X, M> {
 #[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize, Deserialize)]
 #[serde(rename_all = "snake_case")]
 pub enum ObsField {
-    /// [`Observation::proprio`].
+    /// [`Observation::proprio`], as is.
     Proprio,
-    /// [`Observation::privileged`].
+    /// [`Observation::privileged`], as is.
     Privileged,
+    /// [`Observation::privileged`] read as planar poses `(x, y, yaw)`, each written as
+    /// `(x, y, cos yaw, sin yaw)`: a network input without the ±π wrap of the raw angle (e.g.
+    /// the Push-T block). A trailing partial triple is dropped.
+    PrivilegedPlanar,
 }
 
 impl ObsField {
-    fn values(self, obs: &Observation) -> &[f64] {
+    /// Appends this field of `obs` to `out` (see the variants for the encoding).
+    pub fn write(self, obs: &Observation, out: &mut Vec<f64>) {
         match self {
-            Self::Proprio => &obs.proprio,
-            Self::Privileged => &obs.privileged,
+            Self::Proprio => out.extend_from_slice(&obs.proprio),
+            Self::Privileged => out.extend_from_slice(&obs.privileged),
+            Self::PrivilegedPlanar => {
+                for p in obs.privileged.chunks_exact(3) {
+                    out.extend_from_slice(&[p[0], p[1], p[2].cos(), p[2].sin()]);
+                }
+            }
         }
+    }
+
+    /// This field of `obs` as a new vector.
+    pub fn values(self, obs: &Observation) -> Vec<f64> {
+        let mut out = Vec::new();
+        self.write(obs, &mut out);
+        out
     }
 }
 
@@ -322,7 +355,7 @@ impl PolicyInputs {
                 fields
                     .iter()
                     .flat_map(|f| f.values(obs))
-                    .map(|&v| v as f32)
+                    .map(|v| v as f32)
                     .collect()
             })
         };
@@ -359,13 +392,14 @@ impl PolicyInputs {
 /// [`PolicyInputs`] and returns the whole executable part `pred[T_o−1 ..]` (`T_p` actions) of
 /// each prediction; the loop executes its first `T_exec`.
 ///
-/// The history lives in the wrapped `Policy` (it caches encoder features). That `Policy` appends
-/// a frame only when it predicts, so [`ChunkPolicy::observe`] — a frame between two refills — is
-/// fed by a prediction whose actions are discarded: exact `T_o`-frame histories of consecutive
-/// steps, at the cost of one (batched) DDIM pass per step. With `T_o = 1` the frame is dropped
-/// instead (the history is the newest frame only). [`DiffusionAdapter::query_frames_only`] skips
-/// the extra passes: faster, but then the history holds the frames of the last `T_o` refills,
-/// which is only the paper's semantics when `T_exec = 1`.
+/// The history lives in the wrapped `Policy` (it caches encoder features).
+/// [`ChunkPolicy::observe`] — a frame between two refills — goes to
+/// [`Policy::observe_subset`]: the frame is encoded (one batched encoder call) and appended, no
+/// DDIM pass runs, so histories hold exactly the `T_o` frames of consecutive steps at the cost
+/// of one encoder call per step. With `T_o = 1` the frame is dropped instead (the history is the
+/// newest frame only, which the next refill replaces). [`DiffusionAdapter::query_frames_only`]
+/// drops every observed frame: then the history holds the frames of the last `T_o` refills, a
+/// different (strided) context that is only the paper's semantics when `T_exec = 1`.
 pub struct DiffusionAdapter<C: ModelConfig> {
     policy: Policy<C>,
     inputs: PolicyInputs,
@@ -385,7 +419,8 @@ impl<C: ModelConfig> DiffusionAdapter<C> {
         })
     }
 
-    /// Feeds only the frames at which a chunk is predicted (see the type doc).
+    /// Feeds only the frames at which a chunk is predicted, i.e. a strided history (see the
+    /// type doc); off by default.
     pub fn query_frames_only(mut self, yes: bool) -> Self {
         self.query_frames_only = yes;
         self
@@ -431,10 +466,14 @@ impl<C: ModelConfig> ChunkPolicy for DiffusionAdapter<C> {
         self.policy.set_seed(seed);
     }
     fn observe(&mut self, envs: &[usize], obs: &[&Observation]) -> Result<(), EvalError> {
+        check_lengths(envs, obs)?;
         if self.query_frames_only || self.policy.n_obs_steps() <= 1 || envs.is_empty() {
-            return check_lengths(envs, obs);
+            return Ok(());
         }
-        self.predict(envs, obs).map(drop)
+        let frames: Vec<EnvObs> = obs.iter().map(|o| self.inputs.env_obs(o)).collect();
+        self.policy
+            .observe_subset(envs, &frames)
+            .map_err(EvalError::policy)
     }
     fn act_subset(
         &mut self,

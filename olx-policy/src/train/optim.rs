@@ -103,8 +103,10 @@ impl AdamW {
             let denom = v.sqrt()?.affine(1.0 / bc2_sqrt, c.eps)?;
             let upd = m.div(&denom)?.affine(lr / bc1, 0.0)?;
             p.set(&theta.sub(&upd)?)?;
-            self.m[i] = m;
-            self.v[i] = v;
+            // Detached: otherwise each moment would keep the previous one (and the gradient's
+            // graph) alive, and memory would grow with every step.
+            self.m[i] = m.detach();
+            self.v[i] = v.detach();
         }
         Ok(())
     }
@@ -258,11 +260,13 @@ impl Ema {
     pub fn update(&mut self, params: &[(String, Var)]) -> Result<()> {
         let d = self.config.decay(self.updates);
         for ((_, w), (_, p)) in self.weights.iter_mut().zip(params) {
+            // Detached, so the average does not hold the chain of all earlier averages.
             *w = if d == 0.0 {
-                p.as_tensor().copy()?
+                p.as_tensor().copy()?.detach()
             } else {
                 w.affine(d, 0.0)?
                     .add(&p.as_tensor().affine(1.0 - d, 0.0)?)?
+                    .detach()
             };
         }
         self.updates += 1;

@@ -1,0 +1,444 @@
+//! The `olx` command-line tool: `demos`, `train`, `sweep`, `eval`, `plot` and `quickstart`.
+//!
+//! Every job command reads a TOML config whose fields all have defaults, in three layers:
+//! the built-in defaults, then the file given with `--config`, then each `--set key=value`
+//! (dotted keys reach nested tables, e.g. `--set train.batch_size=32`; values are TOML
+//! literals, and a bare word is taken as a string). `--print-config` prints the resolved config
+//! and exits, so `olx train --print-config` documents every option and its default. Unknown
+//! keys are an error that names them.
+//!
+//! ```text
+//! olx demos --set expert=markovian --set episodes=100 --set out=demos/m.zarr
+//! olx train --set dataset=demos/m.zarr --set out=runs/m --set steps=3000
+//! olx eval  --checkpoint runs/m/checkpoints --t-exec 1,2,4,8 --episodes 20
+//! olx sweep --config sweep.toml
+//! olx plot  results/sweep
+//! olx quickstart
+//! ```
+
+use crate::demos::{generate_demos, DemosConfig};
+use crate::eval::{PolicyEntry, SweepConfig};
+use crate::evaluate::{
+    expand_checkpoints, record_policy_gifs, run_sweep, SweepJobConfig, VideoSettings,
+};
+use crate::quickstart::{run_quickstart, QuickstartConfig};
+use crate::report::{format_table, read_episodes_csv, success_horizon};
+use crate::training::{train_policy, TrainJobConfig};
+use clap::{Args, Parser, Subcommand};
+use serde::{de::DeserializeOwned, Serialize};
+use std::path::{Path, PathBuf};
+
+/// Command-line arguments of `olx`.
+#[derive(Debug, Parser)]
+#[command(
+    name = "olx",
+    version,
+    about = "Open-loop execution studies: demos, Diffusion Policy training and success-horizon sweeps",
+    long_about = "Open-loop execution studies: scripted-expert demos in MuJoCo, Diffusion Policy \
+training with a chosen context length T_o, and success-horizon sweeps over the execution horizon \
+T_exec.\n\nEvery job reads a TOML config (all fields have defaults): built-in defaults, then \
+--config FILE, then each --set KEY=VALUE. Run a command with --print-config to see every option \
+with its default."
+)]
+pub struct Cli {
+    /// The command.
+    #[command(subcommand)]
+    pub command: Command,
+}
+
+/// The config layers every job command accepts.
+#[derive(Debug, Clone, Default, Args)]
+pub struct ConfigArgs {
+    /// TOML file with the job's settings (missing fields keep their defaults).
+    #[arg(long, short, value_name = "FILE")]
+    pub config: Option<PathBuf>,
+    /// Override one setting: a dotted key and a TOML value, e.g. `train.batch_size=32`,
+    /// `t_exec=[1,2,4]`, `out=results/x` (repeatable; applied after --config).
+    #[arg(long = "set", value_name = "KEY=VALUE")]
+    pub sets: Vec<String>,
+    /// Print the resolved config as TOML and exit without running.
+    #[arg(long)]
+    pub print_config: bool,
+}
+
+/// The subcommands.
+#[derive(Debug, Subcommand)]
+pub enum Command {
+    /// Generate scripted-expert demos of a task into a Zarr store.
+    ///
+    /// Keys: task ("pusht-m" | "pusht-d"), expert ("markovian" | "non_markovian"), episodes
+    /// (successful episodes kept), seed_base, max_attempts, threads, out, if_exists ("error" |
+    /// "reuse" | "overwrite").
+    Demos(ConfigArgs),
+    /// Train a Diffusion Policy on a demo store.
+    ///
+    /// Keys: task, dataset, out, t_o, t_p, steps, max_train_episodes, val_ratio, split_seed,
+    /// [net] (unet, down_dims, diffusion_step_embed_dim, double_encoder), [train] (seed,
+    /// num_epochs, batch_size, optimizer, warmup_steps, grad_clip, ema, scheduler,
+    /// num_inference_steps, val_every, checkpoint_every, top_k, ...).
+    Train(ConfigArgs),
+    /// Sweep policies × checkpoints × T_exec × episodes; write tables and plots.
+    ///
+    /// Keys: task, out, max_checkpoints, [sweep] (t_exec, episodes, n_envs, seed_base,
+    /// policy_seed, max_steps, batched, latency_steps, transition_ms, threads, title,
+    /// [[sweep.policies]] name + checkpoints). A checkpoint may be a run's checkpoint
+    /// directory: its best kept checkpoints are evaluated.
+    Sweep(ConfigArgs),
+    /// Evaluate one policy at a few execution horizons (a one-policy sweep).
+    Eval(EvalArgs),
+    /// Redraw the success-horizon table and plot from a sweep's episodes.csv.
+    Plot(PlotArgs),
+    /// Run the quick-start experiment: demos → training → sweep for each expert.
+    ///
+    /// Keys: out, task, experts, demos, demo_seed_base, max_checkpoints, [train] (as `olx
+    /// train`), [sweep] (as `olx sweep`'s [sweep]), [videos] (seeds, t_exec, camera, size).
+    Quickstart(ConfigArgs),
+}
+
+/// Arguments of `olx eval`.
+#[derive(Debug, Clone, Args)]
+pub struct EvalArgs {
+    /// A checkpoint directory, or a run's checkpoint directory (its best checkpoints).
+    #[arg(long)]
+    pub checkpoint: PathBuf,
+    /// The task.
+    #[arg(long, default_value = "pusht-m")]
+    pub task: crate::catalog::TaskName,
+    /// Execution horizons, comma-separated.
+    #[arg(long, value_delimiter = ',', default_value = "1,2,4,8")]
+    pub t_exec: Vec<usize>,
+    /// Episodes per horizon.
+    #[arg(long, default_value_t = 20)]
+    pub episodes: usize,
+    /// Environments stepped in parallel.
+    #[arg(long, default_value_t = 10)]
+    pub n_envs: usize,
+    /// Checkpoints of a run directory to evaluate (0 = all kept).
+    #[arg(long, default_value_t = 1)]
+    pub max_checkpoints: usize,
+    /// Name of the policy in the tables.
+    #[arg(long, default_value = "policy")]
+    pub name: String,
+    /// Output folder.
+    #[arg(long, default_value = "results/eval")]
+    pub out: PathBuf,
+    /// Also record GIFs of the best checkpoint for these seeds (comma-separated), at every
+    /// --t-exec, into `<out>/videos/`.
+    #[arg(long, value_delimiter = ',')]
+    pub gif_seeds: Vec<u64>,
+}
+
+/// Arguments of `olx plot`.
+#[derive(Debug, Clone, Args)]
+pub struct PlotArgs {
+    /// A sweep's output folder or its episodes.csv.
+    pub input: PathBuf,
+    /// Output path without extension (default: `<folder>/success_horizon`).
+    #[arg(long)]
+    pub out: Option<PathBuf>,
+    /// Plot title.
+    #[arg(long, default_value = "success horizon")]
+    pub title: String,
+}
+
+/// A config that could not be built.
+#[derive(Debug, thiserror::Error)]
+pub enum ConfigError {
+    /// The config file could not be read.
+    #[error("cannot read config {path}: {source}")]
+    Read {
+        /// The file.
+        path: PathBuf,
+        /// The error.
+        source: std::io::Error,
+    },
+    /// The config file is not valid TOML.
+    #[error("config {path} is not valid TOML: {message}")]
+    Parse {
+        /// The file.
+        path: PathBuf,
+        /// The parser's message.
+        message: String,
+    },
+    /// A `--set` argument is malformed.
+    #[error("--set `{arg}`: {reason}")]
+    BadSet {
+        /// The argument.
+        arg: String,
+        /// What is wrong.
+        reason: String,
+    },
+    /// The merged settings do not fit the config (unknown key, wrong type, bad value).
+    #[error("invalid config: {message}")]
+    Invalid {
+        /// The deserializer's message (names the key).
+        message: String,
+    },
+}
+
+/// Builds a config from its defaults, the TOML file `file` and the `key=value` overrides
+/// `sets` (see the module docs). Errors name the file, the override or the key at fault.
+///
+/// ```
+/// use olx::cli::resolve_config;
+/// use olx::demos::DemosConfig;
+///
+/// let cfg: DemosConfig = resolve_config(None, &["episodes=5".into(), "expert=markovian".into()])?;
+/// assert_eq!(cfg.episodes, 5);
+/// assert!(resolve_config::<DemosConfig>(None, &["episode=5".into()]).is_err());
+/// # Ok::<(), olx::cli::ConfigError>(())
+/// ```
+pub fn resolve_config<T: Serialize + DeserializeOwned + Default>(
+    file: Option<&Path>,
+    sets: &[String],
+) -> Result<T, ConfigError> {
+    let invalid = |e: &dyn std::fmt::Display| ConfigError::Invalid {
+        message: e.to_string(),
+    };
+    let mut value = toml::Value::try_from(T::default()).map_err(|e| invalid(&e))?;
+    if let Some(path) = file {
+        let text = std::fs::read_to_string(path).map_err(|source| ConfigError::Read {
+            path: path.to_path_buf(),
+            source,
+        })?;
+        let user: toml::Table = toml::from_str(&text).map_err(|e| ConfigError::Parse {
+            path: path.to_path_buf(),
+            message: e.to_string(),
+        })?;
+        merge(&mut value, toml::Value::Table(user));
+    }
+    for arg in sets {
+        let (key, raw) = arg.split_once('=').ok_or_else(|| ConfigError::BadSet {
+            arg: arg.clone(),
+            reason: "expected KEY=VALUE".into(),
+        })?;
+        let key = key.trim();
+        if key.is_empty() || key.split('.').any(str::is_empty) {
+            return Err(ConfigError::BadSet {
+                arg: arg.clone(),
+                reason: "empty key".into(),
+            });
+        }
+        let parsed = parse_value(raw.trim());
+        let mut patch = parsed;
+        for part in key.rsplit('.') {
+            let mut t = toml::Table::new();
+            t.insert(part.to_string(), patch);
+            patch = toml::Value::Table(t);
+        }
+        merge(&mut value, patch);
+    }
+    value.try_into().map_err(|e: toml::de::Error| invalid(&e))
+}
+
+/// A `--set` value: a TOML literal, or else the raw text as a string.
+fn parse_value(raw: &str) -> toml::Value {
+    let doc = format!("v = {raw}");
+    match toml::from_str::<toml::Table>(&doc) {
+        Ok(mut t) => t.remove("v").unwrap_or(toml::Value::String(raw.into())),
+        Err(_) => toml::Value::String(raw.to_string()),
+    }
+}
+
+/// Deep-merges `patch` into `base`: tables merge key by key, anything else replaces.
+fn merge(base: &mut toml::Value, patch: toml::Value) {
+    match (base, patch) {
+        (toml::Value::Table(b), toml::Value::Table(p)) => {
+            for (k, v) in p {
+                match b.get_mut(&k) {
+                    Some(slot) => merge(slot, v),
+                    None => {
+                        b.insert(k, v);
+                    }
+                }
+            }
+        }
+        (slot, v) => *slot = v,
+    }
+}
+
+/// Resolves a job config, or prints it and returns `None` with `--print-config`.
+fn job_config<T: Serialize + DeserializeOwned + Default>(
+    args: &ConfigArgs,
+) -> Result<Option<T>, Box<dyn std::error::Error>> {
+    let cfg: T = resolve_config(args.config.as_deref(), &args.sets)?;
+    if args.print_config {
+        print!("{}", toml::to_string_pretty(&cfg)?);
+        return Ok(None);
+    }
+    Ok(Some(cfg))
+}
+
+/// Runs one parsed command line. Errors carry a message for the user.
+pub fn run(cli: Cli) -> Result<(), Box<dyn std::error::Error>> {
+    match cli.command {
+        Command::Demos(a) => {
+            let Some(cfg) = job_config::<DemosConfig>(&a)? else {
+                return Ok(());
+            };
+            let r = generate_demos(&cfg)?;
+            println!(
+                "{}: {} episodes, {} steps ({} attempts, {:.1} s){}",
+                r.path.display(),
+                r.episodes,
+                r.steps,
+                r.attempts,
+                r.elapsed_s,
+                if r.reused { ", reused" } else { "" }
+            );
+        }
+        Command::Train(a) => {
+            let Some(cfg) = job_config::<TrainJobConfig>(&a)? else {
+                return Ok(());
+            };
+            let r = train_policy(&cfg)?;
+            println!(
+                "trained {} steps ({} epochs over {} windows) in {:.1} s; final loss {:.4}",
+                r.steps, r.epochs, r.windows, r.elapsed_s, r.final_loss
+            );
+            for c in &r.checkpoints {
+                println!("  {}", c.display());
+            }
+        }
+        Command::Sweep(a) => {
+            let Some(cfg) = job_config::<SweepJobConfig>(&a)? else {
+                return Ok(());
+            };
+            let s = run_sweep(&cfg)?;
+            println!(
+                "{} episodes in {:.1} s; wrote {}",
+                s.n_episodes,
+                s.elapsed_s,
+                cfg.out.display()
+            );
+        }
+        Command::Eval(a) => {
+            let gif = (!a.gif_seeds.is_empty()).then(|| VideoSettings {
+                seeds: a.gif_seeds.clone(),
+                t_exec: a.t_exec.clone(),
+                ..VideoSettings::default()
+            });
+            let (name, checkpoint, task) = (a.name.clone(), a.checkpoint.clone(), a.task);
+            let cfg = SweepJobConfig {
+                task: a.task,
+                out: a.out.clone(),
+                max_checkpoints: a.max_checkpoints,
+                sweep: SweepConfig {
+                    t_exec: a.t_exec,
+                    episodes: a.episodes,
+                    n_envs: a.n_envs,
+                    title: a.name.clone(),
+                    policies: vec![PolicyEntry {
+                        name: a.name,
+                        checkpoints: vec![a.checkpoint.to_string_lossy().into_owned()],
+                    }],
+                    ..SweepConfig::default()
+                },
+            };
+            let s = run_sweep(&cfg)?;
+            println!(
+                "{} episodes in {:.1} s; wrote {}",
+                s.n_episodes,
+                s.elapsed_s,
+                a.out.display()
+            );
+            if let Some(v) = gif {
+                let best = expand_checkpoints(&checkpoint, 1)?.remove(0);
+                for g in record_policy_gifs(task, &best, &name, &v, &a.out.join("videos"))? {
+                    println!("  {} ({:?})", g.path.display(), g.outcome);
+                }
+            }
+        }
+        Command::Plot(a) => {
+            let (csv, dir) = if a.input.is_dir() {
+                (a.input.join("episodes.csv"), a.input.clone())
+            } else {
+                let dir = a.input.parent().map(PathBuf::from).unwrap_or_default();
+                (a.input.clone(), dir)
+            };
+            let records = read_episodes_csv(&csv)
+                .map_err(|e| format!("cannot read {}: {e}", csv.display()))?;
+            let points = success_horizon(&records);
+            let stem = a.out.unwrap_or_else(|| dir.join("success_horizon"));
+            let (png, svg) = crate::plot::plot_success_horizon(&points, &a.title, &stem)?;
+            println!("{}", format_table(&points));
+            println!("wrote {} and {}", png.display(), svg.display());
+        }
+        Command::Quickstart(a) => {
+            let Some(cfg) = job_config::<QuickstartConfig>(&a)? else {
+                return Ok(());
+            };
+            let r = run_quickstart(&cfg)?;
+            println!(
+                "quick start done in {:.1} min; results in {}",
+                r.total_s / 60.0,
+                cfg.out.display()
+            );
+        }
+    }
+    Ok(())
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use clap::CommandFactory;
+
+    #[test]
+    fn clap_definition_is_consistent() {
+        Cli::command().debug_assert();
+    }
+
+    #[test]
+    fn layers_apply_in_order_and_nested_keys_merge() {
+        let dir = tempfile::tempdir().unwrap();
+        let file = dir.path().join("t.toml");
+        std::fs::write(&file, "t_o = 4\n[train]\nbatch_size = 16\n").unwrap();
+        let cfg: TrainJobConfig =
+            resolve_config(Some(&file), &["train.seed=7".into(), "t_o=8".into()]).unwrap();
+        assert_eq!(cfg.t_o, 8);
+        assert_eq!(cfg.train.batch_size, 16);
+        assert_eq!(cfg.train.seed, 7);
+        // Untouched nested fields keep the job's defaults (the laptop preset), not the
+        // nested type's own defaults.
+        assert_eq!(
+            cfg.train.warmup_steps,
+            TrainJobConfig::default().train.warmup_steps
+        );
+        let cfg: SweepJobConfig =
+            resolve_config(None, &["sweep.t_exec=[1, 3]".into(), "out=res/x".into()]).unwrap();
+        assert_eq!(cfg.sweep.t_exec, vec![1, 3]);
+        assert_eq!(cfg.out, PathBuf::from("res/x"));
+    }
+
+    #[test]
+    fn bad_input_is_named() {
+        let e = resolve_config::<DemosConfig>(None, &["episodes".into()]).unwrap_err();
+        assert!(e.to_string().contains("KEY=VALUE"), "{e}");
+        let e = resolve_config::<DemosConfig>(None, &["epsodes=3".into()]).unwrap_err();
+        assert!(e.to_string().contains("epsodes"), "{e}");
+        let e = resolve_config::<DemosConfig>(None, &["task=pusht-z".into()]).unwrap_err();
+        assert!(e.to_string().contains("pusht-z"), "{e}");
+        let dir = tempfile::tempdir().unwrap();
+        let file = dir.path().join("bad.toml");
+        std::fs::write(&file, "episodes = = 3").unwrap();
+        let e = resolve_config::<DemosConfig>(Some(&file), &[]).unwrap_err();
+        assert!(matches!(e, ConfigError::Parse { .. }), "{e}");
+        let e =
+            resolve_config::<DemosConfig>(Some(&dir.path().join("none.toml")), &[]).unwrap_err();
+        assert!(matches!(e, ConfigError::Read { .. }), "{e}");
+    }
+
+    #[test]
+    fn every_default_config_round_trips_through_toml() {
+        fn check<T: Serialize + DeserializeOwned + Default + PartialEq + std::fmt::Debug>() {
+            let text = toml::to_string_pretty(&T::default()).unwrap();
+            let back: T = toml::from_str(&text).unwrap();
+            assert_eq!(back, T::default(), "{text}");
+        }
+        check::<DemosConfig>();
+        check::<TrainJobConfig>();
+        check::<SweepJobConfig>();
+        check::<QuickstartConfig>();
+    }
+}

@@ -1,0 +1,393 @@
+//! `olx demos`: scripted-expert demonstrations of a task, written to a Zarr episode store.
+//!
+//! Seeds `seed_base, seed_base + 1, …` are attempted in parallel (rayon) in seed order; the
+//! first `episodes` successful ones are kept, so the store depends only on the config, never on
+//! the thread count. Each episode is committed atomically (a crash leaves every earlier episode
+//! readable), and a store that already exists is never touched unless the config says so:
+//! `if_exists = "overwrite"` builds the new store beside it and swaps it in only when complete.
+//!
+//! ```no_run
+//! use olx::demos::{generate_demos, DemosConfig};
+//!
+//! let cfg = DemosConfig { episodes: 10, out: "demos.zarr".into(), ..DemosConfig::default() };
+//! let report = generate_demos(&cfg)?;
+//! println!("{} episodes from {} attempts", report.episodes, report.attempts);
+//! # Ok::<(), olx::demos::DemosError>(())
+//! ```
+
+use crate::catalog::{ExpertName, TaskName};
+use indicatif::{ProgressBar, ProgressDrawTarget, ProgressStyle};
+use olx_core::dataset::{DatasetError, Episode, EpisodeMeta, EpisodeStore, Schema};
+use olx_core::env::EnvError;
+use olx_experts::pusht::non_markovian::NonMarkovianConfigError;
+use olx_experts::pusht::NonMarkovianConfig;
+use olx_experts::rollout::Episode as ExpertEpisode;
+use serde::{Deserialize, Serialize};
+use std::io::IsTerminal;
+use std::path::{Path, PathBuf};
+use std::time::Instant;
+
+/// What to do when the output store already exists.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Default, Serialize, Deserialize)]
+#[serde(rename_all = "snake_case")]
+pub enum IfExists {
+    /// Stop with [`DemosError::Exists`] (default).
+    #[default]
+    Error,
+    /// Keep it if it was made by the same task and expert and holds at least `episodes`
+    /// episodes; otherwise stop with [`DemosError::Mismatch`].
+    Reuse,
+    /// Replace it, once the new store is complete.
+    Overwrite,
+}
+
+/// Settings of a demo-generation run (TOML table; every field has a default).
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+#[serde(default, deny_unknown_fields)]
+pub struct DemosConfig {
+    /// Task (default `"pusht-m"`).
+    pub task: TaskName,
+    /// Expert (default `"markovian"`).
+    pub expert: ExpertName,
+    /// Successful episodes to keep (default 100).
+    pub episodes: usize,
+    /// First reset seed (default 0).
+    pub seed_base: u64,
+    /// Give up after this many attempted seeds; default `2·episodes + 20`.
+    pub max_attempts: Option<usize>,
+    /// Rayon threads; default: all cores. The output does not depend on it.
+    pub threads: Option<usize>,
+    /// The Zarr store to write (default `"demos.zarr"`).
+    pub out: PathBuf,
+    /// What to do when `out` exists (default `"error"`).
+    pub if_exists: IfExists,
+    /// The injections of the `non_markovian` expert (default: all on; ignored otherwise).
+    pub non_markovian: NonMarkovianConfig,
+}
+
+impl Default for DemosConfig {
+    fn default() -> Self {
+        Self {
+            task: TaskName::PushTM,
+            expert: ExpertName::Markovian,
+            episodes: 100,
+            seed_base: 0,
+            max_attempts: None,
+            threads: None,
+            out: PathBuf::from("demos.zarr"),
+            if_exists: IfExists::Error,
+            non_markovian: NonMarkovianConfig::default(),
+        }
+    }
+}
+
+/// What a demo-generation run did.
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+pub struct DemosReport {
+    /// The store.
+    pub path: PathBuf,
+    /// Episodes in the store.
+    pub episodes: usize,
+    /// Seeds attempted (0 when an existing store was reused).
+    pub attempts: usize,
+    /// Control steps in the store.
+    pub steps: usize,
+    /// Whether an existing store was reused.
+    pub reused: bool,
+    /// Wall-clock seconds.
+    pub elapsed_s: f64,
+}
+
+/// Why demos could not be generated.
+#[derive(Debug, thiserror::Error)]
+pub enum DemosError {
+    /// A config field is out of range.
+    #[error("demos config: `{field}` = {value}: {reason}")]
+    InvalidConfig {
+        /// The field.
+        field: &'static str,
+        /// Its value.
+        value: String,
+        /// What is wrong.
+        reason: &'static str,
+    },
+    /// The output exists and `if_exists` is `"error"`.
+    #[error("{path} already exists; set `if_exists = \"reuse\"` or `\"overwrite\"`, or choose another `out`")]
+    Exists {
+        /// The store.
+        path: PathBuf,
+    },
+    /// `if_exists = "reuse"` found a store that does not fit the config.
+    #[error("cannot reuse {path}: {reason}")]
+    Mismatch {
+        /// The store.
+        path: PathBuf,
+        /// What differs.
+        reason: String,
+    },
+    /// Too few successes within `max_attempts` seeds.
+    #[error("only {successes} of {wanted} successful episodes after {attempts} attempts; raise `max_attempts`")]
+    TooFewSuccesses {
+        /// Successes found.
+        successes: usize,
+        /// Episodes asked for.
+        wanted: usize,
+        /// Seeds tried.
+        attempts: usize,
+    },
+    /// The environment failed.
+    #[error(transparent)]
+    Env(#[from] EnvError),
+    /// The non-Markovian expert's config is invalid.
+    #[error("demos config: non_markovian: {0}")]
+    Expert(#[from] NonMarkovianConfigError),
+    /// The store could not be written or read.
+    #[error(transparent)]
+    Dataset(#[from] DatasetError),
+    /// The thread pool could not be built.
+    #[error("thread pool: {0}")]
+    ThreadPool(String),
+    /// A filesystem operation failed.
+    #[error("{path}: {source}")]
+    Io {
+        /// The path.
+        path: PathBuf,
+        /// The error.
+        source: std::io::Error,
+    },
+}
+
+/// The dataset schema of `task`'s demos: its low-dim keys and the action key.
+pub fn demo_schema(task: TaskName) -> Result<Schema, DatasetError> {
+    let mut b = Schema::builder();
+    for k in task.obs_keys() {
+        b = b.low_dim(k.name, k.dim);
+    }
+    b.action(task.action_key(), task.action_dim()).build()
+}
+
+/// The expert's name in the per-episode metadata: `"<task>/<expert>"`.
+pub fn expert_label(task: TaskName, expert: ExpertName) -> String {
+    format!("{task}/{expert}")
+}
+
+/// Converts a recorded expert episode into a dataset episode of [`demo_schema`]: step `t`
+/// holds observation `t` and the action taken after it (the final observation is dropped).
+pub fn to_dataset_episode(
+    task: TaskName,
+    schema: &Schema,
+    episode: &ExpertEpisode,
+    meta: EpisodeMeta,
+) -> Result<Episode, DatasetError> {
+    let keys = task.obs_keys();
+    let mut b = Episode::builder(schema);
+    let mut buf = Vec::new();
+    let mut f32s = Vec::new();
+    for (obs, action) in episode.observations.iter().zip(&episode.actions) {
+        for k in &keys {
+            buf.clear();
+            k.field.write(obs, &mut buf);
+            f32s.clear();
+            f32s.extend(buf.iter().map(|&v| v as f32));
+            b.push_f32(k.name, &f32s)?;
+        }
+        f32s.clear();
+        f32s.extend(action.iter().map(|&v| v as f32));
+        b.push_f32(task.action_key(), &f32s)?;
+    }
+    b.meta(meta).build()
+}
+
+/// Runs the config: see the module docs. Errors: [`DemosError::InvalidConfig`],
+/// [`DemosError::Exists`] / [`DemosError::Mismatch`] for an existing store,
+/// [`DemosError::TooFewSuccesses`], and the env, dataset and I/O errors.
+pub fn generate_demos(cfg: &DemosConfig) -> Result<DemosReport, DemosError> {
+    if cfg.episodes == 0 {
+        return Err(DemosError::InvalidConfig {
+            field: "episodes",
+            value: "0".into(),
+            reason: "must be at least 1",
+        });
+    }
+    if cfg.threads == Some(0) {
+        return Err(DemosError::InvalidConfig {
+            field: "threads",
+            value: "0".into(),
+            reason: "must be at least 1 (or unset)",
+        });
+    }
+    let started = Instant::now();
+    let out = &cfg.out;
+    let target = if out.exists() {
+        match cfg.if_exists {
+            IfExists::Error => return Err(DemosError::Exists { path: out.clone() }),
+            IfExists::Reuse => return reuse(cfg, started),
+            IfExists::Overwrite => partial_path(out),
+        }
+    } else {
+        out.clone()
+    };
+    if target.exists() {
+        remove_dir(&target)?;
+    }
+    if let Some(parent) = target.parent().filter(|p| !p.as_os_str().is_empty()) {
+        std::fs::create_dir_all(parent).map_err(|source| DemosError::Io {
+            path: parent.to_path_buf(),
+            source,
+        })?;
+    }
+    let pool = {
+        let mut b = rayon::ThreadPoolBuilder::new();
+        if let Some(n) = cfg.threads {
+            b = b.num_threads(n);
+        }
+        b.build()
+            .map_err(|e| DemosError::ThreadPool(e.to_string()))?
+    };
+    let (attempts, steps) = pool.install(|| write_store(cfg, &target))?;
+    if target != *out {
+        // The new store is complete: swap it in.
+        remove_dir(out)?;
+        std::fs::rename(&target, out).map_err(|source| DemosError::Io {
+            path: out.clone(),
+            source,
+        })?;
+    }
+    Ok(DemosReport {
+        path: out.clone(),
+        episodes: cfg.episodes,
+        attempts,
+        steps,
+        reused: false,
+        elapsed_s: started.elapsed().as_secs_f64(),
+    })
+}
+
+fn partial_path(out: &Path) -> PathBuf {
+    let mut name = out.file_name().unwrap_or_default().to_os_string();
+    name.push(".partial");
+    out.with_file_name(name)
+}
+
+fn remove_dir(path: &Path) -> Result<(), DemosError> {
+    std::fs::remove_dir_all(path).map_err(|source| DemosError::Io {
+        path: path.to_path_buf(),
+        source,
+    })
+}
+
+fn reuse(cfg: &DemosConfig, started: Instant) -> Result<DemosReport, DemosError> {
+    let store = EpisodeStore::open(&cfg.out)?;
+    let mismatch = |reason: String| DemosError::Mismatch {
+        path: cfg.out.clone(),
+        reason,
+    };
+    let want = expert_label(cfg.task, cfg.expert);
+    if let Some(m) = store.metas().iter().find(|m| m.expert != want) {
+        return Err(mismatch(format!(
+            "it holds episodes of `{}`, the config asks for `{want}`",
+            m.expert
+        )));
+    }
+    let want_cfg = cfg
+        .expert
+        .make_with(cfg.task, &cfg.non_markovian)?
+        .config_json();
+    if store.metas().iter().any(|m| m.expert_config != want_cfg) {
+        return Err(mismatch(
+            "its expert settings differ from the config's `non_markovian` table".into(),
+        ));
+    }
+    if store.n_episodes() < cfg.episodes {
+        return Err(mismatch(format!(
+            "it holds {} episodes, the config asks for {}",
+            store.n_episodes(),
+            cfg.episodes
+        )));
+    }
+    if store.schema() != &demo_schema(cfg.task)? {
+        return Err(mismatch("its schema is not this task's".into()));
+    }
+    Ok(DemosReport {
+        path: cfg.out.clone(),
+        episodes: store.n_episodes(),
+        attempts: 0,
+        steps: store.n_steps(),
+        reused: true,
+        elapsed_s: started.elapsed().as_secs_f64(),
+    })
+}
+
+/// Generates into a fresh store at `path`; returns (attempts, steps).
+fn write_store(cfg: &DemosConfig, path: &Path) -> Result<(usize, usize), DemosError> {
+    let schema = demo_schema(cfg.task)?;
+    let mut store = EpisodeStore::create(path, schema.clone())?;
+    let max_attempts = cfg.max_attempts.unwrap_or(2 * cfg.episodes + 20);
+    let chunk = (rayon::current_num_threads() * 4).max(8);
+    let bar = progress_bar(cfg.episodes as u64, &format!("{} {}", cfg.task, cfg.expert));
+    let label = expert_label(cfg.task, cfg.expert);
+    let config_json = cfg
+        .expert
+        .make_with(cfg.task, &cfg.non_markovian)?
+        .config_json();
+    let (mut attempts, mut kept, mut steps) = (0usize, 0usize, 0usize);
+    while kept < cfg.episodes && attempts < max_attempts {
+        let n = chunk.min(max_attempts - attempts);
+        let seeds: Vec<u64> = (attempts..attempts + n)
+            .map(|i| cfg.seed_base.wrapping_add(i as u64))
+            .collect();
+        let batch = olx_experts::demos::generate(
+            &seeds,
+            || cfg.task.make_env(),
+            || {
+                cfg.expert
+                    .make_with(cfg.task, &cfg.non_markovian)
+                    .unwrap_or_else(|_| cfg.expert.make(cfg.task))
+            },
+        )?;
+        attempts += n;
+        for ep in &batch.episodes {
+            if kept == cfg.episodes {
+                break;
+            }
+            let meta = EpisodeMeta {
+                seed: ep.outcome.seed,
+                expert: label.clone(),
+                expert_config: config_json.clone(),
+                success: true,
+                extra: serde_json::json!({ "task": cfg.task, "steps": ep.outcome.steps }),
+            };
+            store.append_episode(&to_dataset_episode(cfg.task, &schema, ep, meta)?)?;
+            kept += 1;
+            steps += ep.actions.len();
+            bar.inc(1);
+        }
+        bar.set_message(format!("{kept}/{attempts} successful"));
+    }
+    bar.finish_and_clear();
+    if kept < cfg.episodes {
+        return Err(DemosError::TooFewSuccesses {
+            successes: kept,
+            wanted: cfg.episodes,
+            attempts,
+        });
+    }
+    Ok((attempts, steps))
+}
+
+/// A progress bar on stderr when it is a terminal (hidden otherwise).
+pub(crate) fn progress_bar(total: u64, prefix: &str) -> ProgressBar {
+    let target = if std::io::stderr().is_terminal() {
+        ProgressDrawTarget::stderr()
+    } else {
+        ProgressDrawTarget::hidden()
+    };
+    let bar = ProgressBar::with_draw_target(Some(total), target);
+    if let Ok(style) = ProgressStyle::with_template(
+        "{prefix} {elapsed_precise} [{bar:30}] {pos}/{len} ({per_sec}, eta {eta}) {msg}",
+    ) {
+        bar.set_style(style.progress_chars("=> "));
+    }
+    bar.set_prefix(prefix.to_string());
+    bar
+}

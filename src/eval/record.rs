@@ -1,0 +1,78 @@
+//! Recording the camera frames of episodes as they run in the evaluation loop.
+
+use olx_core::env::{CameraFrame, Env, EnvError, EnvSpec, EnvState, Observation, Step};
+
+/// An [`Env`] wrapper that keeps the first camera image of every observation it returns
+/// (reset, step, restore), so an episode run by [`super::rollout`] can be written as a video.
+/// The wrapped env must produce images (e.g. Push-T with `PushTConfig::images` set); frames of
+/// observations without images are skipped.
+#[derive(Debug)]
+pub struct RecordingEnv<E> {
+    inner: E,
+    frames: Vec<CameraFrame>,
+}
+
+impl<E: Env> RecordingEnv<E> {
+    /// Wraps `inner`.
+    pub fn new(inner: E) -> Self {
+        Self {
+            inner,
+            frames: Vec::new(),
+        }
+    }
+
+    /// The frames recorded since the last [`RecordingEnv::take_frames`] (a reset starts a new
+    /// episode's list).
+    pub fn frames(&self) -> &[CameraFrame] {
+        &self.frames
+    }
+
+    /// Takes the recorded frames.
+    pub fn take_frames(&mut self) -> Vec<CameraFrame> {
+        std::mem::take(&mut self.frames)
+    }
+
+    /// The wrapped env.
+    pub fn inner(&self) -> &E {
+        &self.inner
+    }
+
+    fn keep(&mut self, obs: &Observation) {
+        if let Some(f) = obs.images.first() {
+            self.frames.push(f.clone());
+        }
+    }
+}
+
+impl<E: Env> Env for RecordingEnv<E> {
+    fn spec(&self) -> &EnvSpec {
+        self.inner.spec()
+    }
+
+    fn reset(&mut self, seed: u64) -> Result<Observation, EnvError> {
+        let obs = self.inner.reset(seed)?;
+        self.frames.clear();
+        self.keep(&obs);
+        Ok(obs)
+    }
+
+    fn step(&mut self, action: &[f64]) -> Result<Step, EnvError> {
+        let step = self.inner.step(action)?;
+        self.keep(&step.obs);
+        Ok(step)
+    }
+
+    fn observation(&self) -> Result<Observation, EnvError> {
+        self.inner.observation()
+    }
+
+    fn snapshot(&self) -> Result<EnvState, EnvError> {
+        self.inner.snapshot()
+    }
+
+    fn restore(&mut self, state: &EnvState) -> Result<Observation, EnvError> {
+        let obs = self.inner.restore(state)?;
+        self.keep(&obs);
+        Ok(obs)
+    }
+}

@@ -1,0 +1,275 @@
+//! `olx train`: a Diffusion Policy trained on a demo store of a task.
+//!
+//! The store's low-dim keys (those of [`TaskName::obs_keys`]) feed the policy; the network's
+//! input and output widths come from the store, everything else from [`TrainJobConfig`]
+//! (defaults: the laptop FiLM U-Net `[64, 128, 256]`, `T_o = 2`, `T_p = 15`, the laptop
+//! training preset). Checkpoints go to `<out>/checkpoints/` (`latest` and the top k by
+//! validation DDIM MSE), each loadable with `olx_policy::policy::Policy::load`.
+//!
+//! ```no_run
+//! use olx::training::{train_policy, TrainJobConfig};
+//!
+//! let cfg = TrainJobConfig {
+//!     dataset: "demos.zarr".into(),
+//!     out: "runs/markovian".into(),
+//!     ..TrainJobConfig::default()
+//! };
+//! let report = train_policy(&cfg)?;
+//! println!("best checkpoints: {:?}", report.checkpoints);
+//! # Ok::<(), olx::training::TrainJobError>(())
+//! ```
+
+use crate::catalog::TaskName;
+use candle_core::Device;
+use olx_core::dataset::{SamplerConfig, SplitConfig};
+use olx_policy::config::TrainConfig;
+use olx_policy::net::{NetConfig, ShortRange, UnetType};
+use olx_policy::train::{BatchSource, SequenceSource, SourceError, SourceKeys, Trainer};
+use serde::{Deserialize, Serialize};
+use std::path::PathBuf;
+use std::time::Instant;
+
+/// The tunable part of the network (widths of inputs and outputs come from the data).
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+#[serde(default, deny_unknown_fields)]
+pub struct NetSettings {
+    /// U-Net variant (default `"film"`).
+    pub unet: UnetType,
+    /// U-Net stage widths (default `[64, 128, 256]`; the paper's `[256, 512, 1024]`).
+    pub down_dims: Vec<usize>,
+    /// Diffusion-step embedding width (default 64).
+    pub diffusion_step_embed_dim: usize,
+    /// Double encoder (default none).
+    pub double_encoder: Option<ShortRange>,
+}
+
+impl Default for NetSettings {
+    fn default() -> Self {
+        let n = NetConfig::laptop_lowdim(2, 1, 2);
+        Self {
+            unet: n.unet,
+            down_dims: n.down_dims,
+            diffusion_step_embed_dim: n.diffusion_step_embed_dim,
+            double_encoder: n.double_encoder,
+        }
+    }
+}
+
+/// Settings of a training run (TOML table; every field has a default).
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+#[serde(default, deny_unknown_fields)]
+pub struct TrainJobConfig {
+    /// The task whose demos `dataset` holds (default `"pusht-m"`).
+    pub task: TaskName,
+    /// The demo store (default `"demos.zarr"`).
+    pub dataset: PathBuf,
+    /// Run directory; checkpoints go to `<out>/checkpoints` (default `"runs/policy"`).
+    pub out: PathBuf,
+    /// Context length `T_o` (default 2).
+    pub t_o: usize,
+    /// Predicted future actions `T_p`, the newest included (default 15); the network denoises
+    /// `T = T_o + T_p − 1` actions (past-token prediction).
+    pub t_p: usize,
+    /// Optimizer steps; when set it overrides `train.num_epochs` with
+    /// `ceil(steps / batches_per_epoch)`. Default `None`.
+    pub steps: Option<u64>,
+    /// Use only the first this many training episodes (default all).
+    pub max_train_episodes: Option<usize>,
+    /// Fraction of episodes held out for validation (default 0.05).
+    pub val_ratio: f64,
+    /// Seed of the train/validation split (default 42).
+    pub split_seed: u64,
+    /// The network.
+    pub net: NetSettings,
+    /// The training loop (default the laptop preset, [`TrainConfig::laptop`]).
+    pub train: TrainConfig,
+}
+
+impl Default for TrainJobConfig {
+    fn default() -> Self {
+        Self {
+            task: TaskName::PushTM,
+            dataset: PathBuf::from("demos.zarr"),
+            out: PathBuf::from("runs/policy"),
+            t_o: 2,
+            t_p: 15,
+            steps: None,
+            max_train_episodes: None,
+            val_ratio: 0.05,
+            split_seed: 42,
+            net: NetSettings::default(),
+            train: TrainConfig::laptop(),
+        }
+    }
+}
+
+/// What a training run produced.
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+pub struct TrainJobReport {
+    /// The run's checkpoint directory.
+    pub checkpoint_dir: PathBuf,
+    /// Kept checkpoints, best validation DDIM MSE first, then `latest`.
+    pub checkpoints: Vec<PathBuf>,
+    /// Optimizer steps done.
+    pub steps: u64,
+    /// Epochs done.
+    pub epochs: usize,
+    /// Training windows per epoch.
+    pub windows: usize,
+    /// Mean training loss of the last epoch.
+    pub final_loss: f64,
+    /// Best validation DDIM MSE.
+    pub best_val_mse: Option<f64>,
+    /// Wall-clock seconds.
+    pub elapsed_s: f64,
+}
+
+/// Why training could not run.
+#[derive(Debug, thiserror::Error)]
+pub enum TrainJobError {
+    /// A config field is out of range.
+    #[error("train config: `{field}` = {value}: {reason}")]
+    InvalidConfig {
+        /// The field.
+        field: &'static str,
+        /// Its value.
+        value: String,
+        /// What is wrong.
+        reason: &'static str,
+    },
+    /// The dataset could not be opened or does not fit the task.
+    #[error("dataset {path}: {source}")]
+    Dataset {
+        /// The store.
+        path: PathBuf,
+        /// The error.
+        source: SourceError,
+    },
+    /// The policy could not be built or trained.
+    #[error(transparent)]
+    Policy(#[from] olx_policy::error::PolicyError),
+}
+
+impl TrainJobConfig {
+    /// The network config for a dataset of `low_dim` observation and `action_dim` action
+    /// values per step.
+    pub fn net_config(&self, low_dim: usize, action_dim: usize) -> NetConfig {
+        NetConfig {
+            unet: self.net.unet,
+            down_dims: self.net.down_dims.clone(),
+            diffusion_step_embed_dim: self.net.diffusion_step_embed_dim,
+            double_encoder: self.net.double_encoder,
+            horizon: self.t_o + self.t_p - 1,
+            seed: self.train.seed,
+            ..NetConfig::laptop_lowdim(action_dim, low_dim, self.t_o)
+        }
+    }
+
+    fn validate(&self) -> Result<(), TrainJobError> {
+        let bad = |field, value: String, reason| {
+            Err(TrainJobError::InvalidConfig {
+                field,
+                value,
+                reason,
+            })
+        };
+        if self.t_o == 0 {
+            return bad("t_o", "0".into(), "must be at least 1");
+        }
+        if self.t_p == 0 {
+            return bad("t_p", "0".into(), "must be at least 1");
+        }
+        if self.steps == Some(0) {
+            return bad("steps", "0".into(), "must be at least 1 (or unset)");
+        }
+        if !(0.0..1.0).contains(&self.val_ratio) {
+            return bad("val_ratio", self.val_ratio.to_string(), "must be in [0, 1)");
+        }
+        Ok(())
+    }
+}
+
+/// Trains the policy of `cfg` (see the module docs) and returns its checkpoints.
+///
+/// Errors: [`TrainJobError::InvalidConfig`]; [`TrainJobError::Dataset`] when the store is
+/// missing, unreadable, or lacks the task's keys; [`TrainJobError::Policy`] for a bad network
+/// or training config, a dataset too small for one batch, or a non-finite loss.
+pub fn train_policy(cfg: &TrainJobConfig) -> Result<TrainJobReport, TrainJobError> {
+    cfg.validate()?;
+    let started = Instant::now();
+    let horizon = cfg.t_o + cfg.t_p - 1;
+    let keys = SourceKeys {
+        low_dim: cfg
+            .task
+            .obs_keys()
+            .iter()
+            .map(|k| k.name.to_string())
+            .collect(),
+        action: cfg.task.action_key().to_string(),
+        ..SourceKeys::default()
+    };
+    let split = SplitConfig {
+        val_ratio: cfg.val_ratio,
+        seed: cfg.split_seed,
+        max_train_episodes: cfg.max_train_episodes,
+    };
+    let (train, val) = SequenceSource::open_split(
+        &cfg.dataset,
+        SamplerConfig::authors(horizon, cfg.t_o),
+        keys,
+        &split,
+    )
+    .map_err(|source| TrainJobError::Dataset {
+        path: cfg.dataset.clone(),
+        source,
+    })?;
+    let net = cfg.net_config(train.low_dim_dim(), train.action_dim());
+    let mut tc = cfg.train.clone();
+    let windows = train.len();
+    if let Some(steps) = cfg.steps {
+        let per_epoch = if tc.drop_last {
+            windows / tc.batch_size.max(1)
+        } else {
+            windows.div_ceil(tc.batch_size.max(1))
+        };
+        if per_epoch == 0 {
+            return Err(TrainJobError::InvalidConfig {
+                field: "train.batch_size",
+                value: tc.batch_size.to_string(),
+                reason: "larger than the number of training windows",
+            });
+        }
+        tc.num_epochs = (steps as usize).div_ceil(per_epoch).max(1);
+    }
+    let mut trainer = Trainer::new(net, tc, &train, &cfg.out, Device::Cpu)?;
+    let val_src: Option<&dyn BatchSource> = if val.is_empty() { None } else { Some(&val) };
+    let report = trainer.train(&train, val_src, None)?;
+    let root = trainer.checkpoint_root();
+    let mut ranked = ranked_checkpoints(&report)?;
+    ranked.push(report.latest.clone());
+    Ok(TrainJobReport {
+        checkpoint_dir: root,
+        checkpoints: ranked,
+        steps: report.global_step,
+        epochs: report.epochs_done,
+        windows,
+        final_loss: report.history.last().map_or(f64::NAN, |r| r.train_loss),
+        best_val_mse: report.best.as_ref().map(|b| b.val_ddim_mse),
+        elapsed_s: started.elapsed().as_secs_f64(),
+    })
+}
+
+/// The kept top-k checkpoint directories, best first, as recorded in `latest`'s metadata.
+fn ranked_checkpoints(
+    report: &olx_policy::train::TrainReport,
+) -> Result<Vec<PathBuf>, TrainJobError> {
+    let root = report
+        .latest
+        .parent()
+        .map(PathBuf::from)
+        .unwrap_or_default();
+    let meta = olx_policy::checkpoint::read_meta::<NetConfig>(&report.latest)?;
+    let mut top = meta.top_k;
+    top.sort_by(|a, b| a.val_ddim_mse.total_cmp(&b.val_ddim_mse));
+    Ok(top.into_iter().map(|e| root.join(e.dir_name)).collect())
+}

@@ -1,0 +1,72 @@
+//! The `olx` binary: help, resolved configs, and errors that name the bad input.
+
+use std::process::Command;
+
+fn olx(args: &[&str]) -> (bool, String, String) {
+    let out = Command::new(env!("CARGO_BIN_EXE_olx"))
+        .args(args)
+        .output()
+        .expect("run olx");
+    (
+        out.status.success(),
+        String::from_utf8_lossy(&out.stdout).into_owned(),
+        String::from_utf8_lossy(&out.stderr).into_owned(),
+    )
+}
+
+#[test]
+fn help_lists_every_command_and_their_keys() {
+    let (ok, out, _) = olx(&["--help"]);
+    assert!(ok);
+    for cmd in ["demos", "train", "sweep", "eval", "plot", "quickstart"] {
+        assert!(out.contains(cmd), "{cmd} missing from\n{out}");
+    }
+    let (ok, out, _) = olx(&["train", "--help"]);
+    assert!(ok);
+    assert!(
+        out.contains("--print-config") && out.contains("t_o"),
+        "{out}"
+    );
+}
+
+#[test]
+fn print_config_shows_defaults_with_overrides_applied() {
+    let (ok, out, err) = olx(&[
+        "quickstart",
+        "--print-config",
+        "--set",
+        "demos=7",
+        "--set",
+        "sweep.t_exec=[1,4]",
+    ]);
+    assert!(ok, "{err}");
+    let cfg: toml::Table = toml::from_str(&out).unwrap();
+    assert_eq!(cfg["demos"].as_integer(), Some(7));
+    assert_eq!(cfg["sweep"]["t_exec"].as_array().unwrap().len(), 2);
+    assert_eq!(cfg["experts"].as_array().unwrap().len(), 2);
+    // The printed config is a valid config file.
+    let dir = tempfile::tempdir().unwrap();
+    let file = dir.path().join("q.toml");
+    std::fs::write(&file, &out).unwrap();
+    let (ok, again, err) = olx(&[
+        "quickstart",
+        "--print-config",
+        "--config",
+        file.to_str().unwrap(),
+    ]);
+    assert!(ok, "{err}");
+    assert_eq!(again, out);
+}
+
+#[test]
+fn bad_input_fails_with_a_message_naming_it() {
+    let (ok, _, err) = olx(&["demos", "--set", "expert=greedy", "--print-config"]);
+    assert!(!ok);
+    assert!(err.contains("greedy"), "{err}");
+    let (ok, _, err) = olx(&["train", "--set", "dataset=/nonexistent/demos.zarr"]);
+    assert!(!ok);
+    assert!(err.contains("/nonexistent/demos.zarr"), "{err}");
+    let (ok, _, err) = olx(&["plot", "/nonexistent/sweep"]);
+    assert!(!ok);
+    assert!(err.contains("/nonexistent/sweep"), "{err}");
+}

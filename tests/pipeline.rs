@@ -1,0 +1,227 @@
+//! The job pipeline end to end at toy size: demos → store → training → sweep, through the same
+//! functions the `olx` CLI and the quick start call.
+
+use olx::catalog::{ExpertName, TaskName};
+use olx::core::dataset::EpisodeStore;
+use olx::core::env::Env;
+use olx::demos::{generate_demos, DemosConfig, DemosError, IfExists};
+use olx::eval::{PolicyEntry, SweepConfig};
+use olx::evaluate::{
+    expand_checkpoints, record_policy_gifs, run_sweep, SweepJobConfig, SweepJobError, VideoSettings,
+};
+use olx::training::{train_policy, NetSettings, TrainJobConfig};
+use std::path::Path;
+
+fn demos(out: &Path, episodes: usize, threads: usize) -> DemosConfig {
+    DemosConfig {
+        task: TaskName::PushTM,
+        expert: ExpertName::Markovian,
+        episodes,
+        seed_base: 11,
+        threads: Some(threads),
+        out: out.to_path_buf(),
+        ..DemosConfig::default()
+    }
+}
+
+#[test]
+fn demo_store_holds_what_the_policy_will_see_and_is_thread_count_independent() {
+    let dir = tempfile::tempdir().unwrap();
+    let a = dir.path().join("a.zarr");
+    let b = dir.path().join("b.zarr");
+    let ra = generate_demos(&demos(&a, 3, 1)).unwrap();
+    generate_demos(&demos(&b, 3, 2)).unwrap();
+    assert_eq!(ra.episodes, 3);
+    let (sa, sb) = (
+        EpisodeStore::open(&a).unwrap(),
+        EpisodeStore::open(&b).unwrap(),
+    );
+    assert_eq!(sa.content_hash().unwrap(), sb.content_hash().unwrap());
+    assert_eq!(sa.n_steps(), ra.steps);
+    // Step 0 of the first episode is the reset observation of its seed, encoded as the
+    // policy's inputs encode it.
+    let ep = sa.episode(0).unwrap();
+    assert_eq!(ep.meta().expert, "pusht-m/markovian");
+    let seed = ep.meta().seed;
+    let mut env = TaskName::PushTM.make_env().unwrap();
+    let obs = env.reset(seed).unwrap();
+    let want = TaskName::PushTM
+        .policy_inputs()
+        .env_obs(&obs)
+        .low_dim
+        .unwrap();
+    let agent = ep.f32("agent_pos").unwrap();
+    let tee = ep.f32("tee_pose").unwrap();
+    let got: Vec<f32> = agent
+        .index_axis(ndarray::Axis(0), 0)
+        .iter()
+        .chain(tee.index_axis(ndarray::Axis(0), 0).iter())
+        .copied()
+        .collect();
+    assert_eq!(got, want);
+}
+
+#[test]
+fn existing_stores_are_kept_reused_or_replaced_only_when_asked() {
+    let dir = tempfile::tempdir().unwrap();
+    let out = dir.path().join("d.zarr");
+    generate_demos(&demos(&out, 2, 2)).unwrap();
+    let hash = EpisodeStore::open(&out).unwrap().content_hash().unwrap();
+    // Default: refuse.
+    let e = generate_demos(&demos(&out, 2, 2)).unwrap_err();
+    assert!(matches!(e, DemosError::Exists { .. }), "{e}");
+    // Reuse: fine with fewer episodes, refused with more.
+    let reuse = DemosConfig {
+        if_exists: IfExists::Reuse,
+        ..demos(&out, 1, 2)
+    };
+    assert!(generate_demos(&reuse).unwrap().reused);
+    let e = generate_demos(&DemosConfig {
+        episodes: 5,
+        ..reuse.clone()
+    })
+    .unwrap_err();
+    assert!(e.to_string().contains("holds 2 episodes"), "{e}");
+    // Overwrite: a failing run leaves the old store intact…
+    let failing = DemosConfig {
+        if_exists: IfExists::Overwrite,
+        max_attempts: Some(1),
+        ..demos(&out, 3, 2)
+    };
+    let e = generate_demos(&failing).unwrap_err();
+    assert!(matches!(e, DemosError::TooFewSuccesses { .. }), "{e}");
+    assert_eq!(
+        EpisodeStore::open(&out).unwrap().content_hash().unwrap(),
+        hash
+    );
+    // …a complete one replaces it.
+    let r = generate_demos(&DemosConfig {
+        if_exists: IfExists::Overwrite,
+        ..demos(&out, 3, 2)
+    })
+    .unwrap();
+    assert_eq!(r.episodes, 3);
+    assert_eq!(EpisodeStore::open(&out).unwrap().n_episodes(), 3);
+    assert!(!dir.path().join("d.zarr.partial").exists());
+}
+
+#[test]
+fn demos_train_sweep_end_to_end() {
+    let dir = tempfile::tempdir().unwrap();
+    let store = dir.path().join("demos.zarr");
+    generate_demos(&demos(&store, 4, 2)).unwrap();
+
+    let mut tc = TrainJobConfig {
+        dataset: store.clone(),
+        out: dir.path().join("run"),
+        t_o: 2,
+        t_p: 6,
+        steps: Some(12),
+        val_ratio: 0.25,
+        net: NetSettings {
+            down_dims: vec![16, 32],
+            diffusion_step_embed_dim: 16,
+            ..NetSettings::default()
+        },
+        ..TrainJobConfig::default()
+    };
+    tc.train.batch_size = 16;
+    tc.train.val_batch_size = 8;
+    tc.train.warmup_steps = 2;
+    tc.train.val_every = 1;
+    tc.train.checkpoint_every = 1;
+    tc.train.top_k = 2;
+    tc.train.progress = false;
+    let r = train_policy(&tc).unwrap();
+    assert!(r.steps >= 12, "{r:?}");
+    assert!(r.final_loss.is_finite());
+    assert!(r.checkpoints.len() >= 2, "{:?}", r.checkpoints);
+    assert!(r
+        .checkpoints
+        .iter()
+        .all(|c| c.join("config.json").is_file()));
+    // The run directory expands to the ranked checkpoints, best first.
+    let ranked = expand_checkpoints(&r.checkpoint_dir, 0).unwrap();
+    assert_eq!(ranked, r.checkpoints[..r.checkpoints.len() - 1]);
+    assert_eq!(expand_checkpoints(&r.checkpoint_dir, 1).unwrap().len(), 1);
+    let e = expand_checkpoints(dir.path(), 1).unwrap_err();
+    assert!(matches!(e, SweepJobError::NotACheckpoint { .. }), "{e}");
+
+    let out = dir.path().join("sweep");
+    let cfg = SweepJobConfig {
+        task: TaskName::PushTM,
+        out: out.clone(),
+        max_checkpoints: 1,
+        sweep: SweepConfig {
+            t_exec: vec![2, 6],
+            episodes: 2,
+            n_envs: 2,
+            max_steps: Some(12),
+            print_table: false,
+            policies: vec![PolicyEntry {
+                name: "markovian".into(),
+                checkpoints: vec![r.checkpoint_dir.to_string_lossy().into_owned()],
+            }],
+            ..SweepConfig::default()
+        },
+    };
+    let s = run_sweep(&cfg).unwrap();
+    assert_eq!(s.n_episodes, 4);
+    let csv = std::fs::read_to_string(out.join("episodes.csv")).unwrap();
+    assert_eq!(csv.lines().count(), 5, "{csv}");
+    assert!(
+        csv.lines().nth(1).unwrap().starts_with("markovian,2,"),
+        "{csv}"
+    );
+    let table = std::fs::read_to_string(out.join("success_horizon.csv")).unwrap();
+    assert_eq!(table.lines().count(), 3, "{table}");
+    assert!(out.join("success_horizon.png").is_file());
+    // A T_exec beyond the predicted chunk is an error naming it, not a silent clip.
+    let too_long = SweepJobConfig {
+        sweep: SweepConfig {
+            t_exec: vec![7],
+            ..cfg.sweep.clone()
+        },
+        out: dir.path().join("bad"),
+        ..cfg
+    };
+    let e = run_sweep(&too_long).unwrap_err();
+    assert!(e.to_string().contains('7'), "{e}");
+
+    // Rollout videos of the best checkpoint: one GIF per seed and T_exec, a frame per step.
+    let video = VideoSettings {
+        seeds: vec![5, 6],
+        t_exec: vec![3],
+        size: 32,
+        max_steps: Some(7),
+        ..VideoSettings::default()
+    };
+    let gifs = record_policy_gifs(
+        TaskName::PushTM,
+        &r.checkpoints[0],
+        "markovian",
+        &video,
+        &dir.path().join("videos"),
+    )
+    .unwrap();
+    assert_eq!(gifs.len(), 2);
+    for g in &gifs {
+        let bytes = std::fs::read(&g.path).unwrap();
+        let mut dec = gif::DecodeOptions::new().read_info(&bytes[..]).unwrap();
+        assert_eq!((dec.width(), dec.height()), (32, 32));
+        let mut frames = 0;
+        while dec.read_next_frame().unwrap().is_some() {
+            frames += 1;
+        }
+        // The reset frame, then one per step.
+        assert_eq!(frames, g.outcome.steps + 1, "{:?}", g.outcome);
+    }
+    assert!(gifs[1].path.ends_with("markovian_texec3_seed6.gif"));
+    let bad = VideoSettings {
+        camera: "ceiling".into(),
+        ..video
+    };
+    let e =
+        record_policy_gifs(TaskName::PushTM, &r.checkpoints[0], "m", &bad, dir.path()).unwrap_err();
+    assert!(e.to_string().contains("ceiling"), "{e}");
+}

@@ -200,11 +200,8 @@ impl ExpertName {
 
     /// A fresh expert for `task` with the default injections.
     pub fn make(self, task: TaskName) -> TaskExpert {
-        // The default injections are valid (tested in olx-experts).
         self.make_with(task, &NonMarkovianConfig::default())
-            .unwrap_or_else(|_| {
-                TaskExpert::Markovian(Box::new(MarkovianPushExpert::new(task.config())))
-            })
+            .expect("the default non-Markovian injections are valid (tested)")
     }
 
     /// A fresh expert for `task`; `non_markovian` configures the injections of
@@ -301,6 +298,25 @@ mod tests {
         assert!(e.to_string().contains("pusht-m, pusht-d"), "{e}");
         let e = "greedy".parse::<ExpertName>().unwrap_err();
         assert!(e.to_string().contains("markovian"), "{e}");
+    }
+
+    #[test]
+    fn every_expert_builds_with_its_defaults_and_records_its_settings() {
+        for t in TASKS {
+            for e in EXPERTS {
+                let x = e.make_with(t, &NonMarkovianConfig::default()).unwrap();
+                let json = x.config_json();
+                match e {
+                    ExpertName::Markovian => assert_eq!(json, serde_json::json!({})),
+                    ExpertName::NonMarkovian => assert!(json.get("sticky").is_some(), "{json}"),
+                }
+            }
+        }
+        let mut bad = NonMarkovianConfig::default();
+        bad.latent_plan.contact_sigma = -1.0;
+        assert!(ExpertName::NonMarkovian
+            .make_with(TaskName::PushTM, &bad)
+            .is_err());
     }
 
     #[test]

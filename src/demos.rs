@@ -326,25 +326,17 @@ fn write_store(cfg: &DemosConfig, path: &Path) -> Result<(usize, usize), DemosEr
     let chunk = (rayon::current_num_threads() * 4).max(8);
     let bar = progress_bar(cfg.episodes as u64, &format!("{} {}", cfg.task, cfg.expert));
     let label = expert_label(cfg.task, cfg.expert);
-    let config_json = cfg
-        .expert
-        .make_with(cfg.task, &cfg.non_markovian)?
-        .config_json();
+    // Validated once; every worker starts from a clone (each is reset per episode).
+    let prototype = cfg.expert.make_with(cfg.task, &cfg.non_markovian)?;
+    let config_json = prototype.config_json();
     let (mut attempts, mut kept, mut steps) = (0usize, 0usize, 0usize);
     while kept < cfg.episodes && attempts < max_attempts {
         let n = chunk.min(max_attempts - attempts);
         let seeds: Vec<u64> = (attempts..attempts + n)
             .map(|i| cfg.seed_base.wrapping_add(i as u64))
             .collect();
-        let batch = olx_experts::demos::generate(
-            &seeds,
-            || cfg.task.make_env(),
-            || {
-                cfg.expert
-                    .make_with(cfg.task, &cfg.non_markovian)
-                    .unwrap_or_else(|_| cfg.expert.make(cfg.task))
-            },
-        )?;
+        let batch =
+            olx_experts::demos::generate(&seeds, || cfg.task.make_env(), || prototype.clone())?;
         attempts += n;
         for ep in &batch.episodes {
             if kept == cfg.episodes {

@@ -225,3 +225,38 @@ fn demos_train_sweep_end_to_end() {
         record_policy_gifs(TaskName::PushTM, &r.checkpoints[0], "m", &bad, dir.path()).unwrap_err();
     assert!(e.to_string().contains("ceiling"), "{e}");
 }
+
+#[test]
+fn non_markovian_demos_record_their_injections_and_reuse_checks_them() {
+    let dir = tempfile::tempdir().unwrap();
+    let out = dir.path().join("nm.zarr");
+    let cfg = DemosConfig {
+        expert: ExpertName::NonMarkovian,
+        ..demos(&out, 2, 2)
+    };
+    generate_demos(&cfg).unwrap();
+    let store = EpisodeStore::open(&out).unwrap();
+    let meta = &store.metas()[0];
+    assert_eq!(meta.expert, "pusht-m/non_markovian");
+    assert_eq!(
+        meta.expert_config,
+        serde_json::to_value(&cfg.non_markovian).unwrap()
+    );
+    // Same settings: reused. Other injections: refused, the store untouched.
+    let reuse = DemosConfig {
+        if_exists: IfExists::Reuse,
+        ..cfg.clone()
+    };
+    assert!(generate_demos(&reuse).unwrap().reused);
+    let mut other = reuse.clone();
+    other.non_markovian.sticky.enabled = false;
+    let e = generate_demos(&other).unwrap_err();
+    assert!(matches!(e, DemosError::Mismatch { .. }), "{e}");
+    // A Markovian config does not reuse non-Markovian demos.
+    let e = generate_demos(&DemosConfig {
+        expert: ExpertName::Markovian,
+        ..reuse
+    })
+    .unwrap_err();
+    assert!(e.to_string().contains("non_markovian"), "{e}");
+}

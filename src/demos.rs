@@ -16,14 +16,12 @@
 //! ```
 
 use crate::catalog::{ExpertName, TaskName};
-use indicatif::{ProgressBar, ProgressDrawTarget, ProgressStyle};
 use olx_core::dataset::{DatasetError, Episode, EpisodeMeta, EpisodeStore, Schema};
 use olx_core::env::EnvError;
 use olx_experts::pusht::non_markovian::NonMarkovianConfigError;
 use olx_experts::pusht::NonMarkovianConfig;
 use olx_experts::rollout::Episode as ExpertEpisode;
 use serde::{Deserialize, Serialize};
-use std::io::IsTerminal;
 use std::path::{Path, PathBuf};
 use std::time::Instant;
 
@@ -324,7 +322,11 @@ fn write_store(cfg: &DemosConfig, path: &Path) -> Result<(usize, usize), DemosEr
     let mut store = EpisodeStore::create(path, schema.clone())?;
     let max_attempts = cfg.max_attempts.unwrap_or(2 * cfg.episodes + 20);
     let chunk = (rayon::current_num_threads() * 4).max(8);
-    let bar = progress_bar(cfg.episodes as u64, &format!("{} {}", cfg.task, cfg.expert));
+    let bar = crate::progress::bar(
+        cfg.episodes as u64,
+        "{prefix} {elapsed_precise} [{bar:30}] {pos}/{len} ({per_sec}, eta {eta}) {msg}",
+    );
+    bar.set_prefix(format!("{} {}", cfg.task, cfg.expert));
     let label = expert_label(cfg.task, cfg.expert);
     // Validated once; every worker starts from a clone (each is reset per episode).
     let prototype = cfg.expert.make_with(cfg.task, &cfg.non_markovian)?;
@@ -365,21 +367,4 @@ fn write_store(cfg: &DemosConfig, path: &Path) -> Result<(usize, usize), DemosEr
         });
     }
     Ok((attempts, steps))
-}
-
-/// A progress bar on stderr when it is a terminal (hidden otherwise).
-pub(crate) fn progress_bar(total: u64, prefix: &str) -> ProgressBar {
-    let target = if std::io::stderr().is_terminal() {
-        ProgressDrawTarget::stderr()
-    } else {
-        ProgressDrawTarget::hidden()
-    };
-    let bar = ProgressBar::with_draw_target(Some(total), target);
-    if let Ok(style) = ProgressStyle::with_template(
-        "{prefix} {elapsed_precise} [{bar:30}] {pos}/{len} ({per_sec}, eta {eta}) {msg}",
-    ) {
-        bar.set_style(style.progress_chars("=> "));
-    }
-    bar.set_prefix(prefix.to_string());
-    bar
 }

@@ -31,7 +31,7 @@ use crate::eval::{
     rollout, sweep, DiffusionAdapter, EpisodeOutcome, EvalError, RecordingEnv, RolloutConfig,
     SweepConfig, SweepSummary,
 };
-use olx_policy::checkpoint::{self, LATEST};
+use olx_policy::checkpoint::LATEST;
 use olx_policy::net::NetConfig;
 use olx_policy::policy::Policy;
 use serde::{Deserialize, Serialize};
@@ -98,17 +98,12 @@ pub fn expand_checkpoints(path: &Path, max: usize) -> Result<Vec<PathBuf>, Sweep
             path: path.to_path_buf(),
         });
     }
-    let meta = checkpoint::read_meta::<NetConfig>(&latest).map_err(|source| {
-        SweepJobError::Checkpoint {
+    let mut out: Vec<PathBuf> = crate::training::ranked_checkpoints(path)
+        .map_err(|source| SweepJobError::Checkpoint {
             path: latest.clone(),
             source,
-        }
-    })?;
-    let mut top = meta.top_k;
-    top.sort_by(|a, b| a.val_ddim_mse.total_cmp(&b.val_ddim_mse));
-    let mut out: Vec<PathBuf> = top
+        })?
         .into_iter()
-        .map(|e| path.join(e.dir_name))
         .filter(|p| p.join("config.json").is_file())
         .collect();
     if max > 0 {

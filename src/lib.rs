@@ -20,6 +20,7 @@ pub mod demos;
 pub mod eval;
 pub mod evaluate;
 pub mod plot;
+mod progress;
 pub mod quickstart;
 pub mod report;
 pub mod training;

@@ -22,11 +22,12 @@
 use crate::catalog::TaskName;
 use candle_core::Device;
 use olx_core::dataset::{SamplerConfig, SplitConfig};
+use olx_policy::checkpoint::LATEST;
 use olx_policy::config::TrainConfig;
 use olx_policy::net::{NetConfig, ShortRange, UnetType};
 use olx_policy::train::{BatchSource, SequenceSource, SourceError, SourceKeys, Trainer};
 use serde::{Deserialize, Serialize};
-use std::path::PathBuf;
+use std::path::{Path, PathBuf};
 use std::time::Instant;
 
 /// The tunable part of the network (widths of inputs and outputs come from the data).
@@ -245,7 +246,7 @@ pub fn train_policy(cfg: &TrainJobConfig) -> Result<TrainJobReport, TrainJobErro
     let val_src: Option<&dyn BatchSource> = if val.is_empty() { None } else { Some(&val) };
     let report = trainer.train(&train, val_src, None)?;
     let root = trainer.checkpoint_root();
-    let mut ranked = ranked_checkpoints(&report)?;
+    let mut ranked = ranked_checkpoints(&root)?;
     ranked.push(report.latest.clone());
     Ok(TrainJobReport {
         checkpoint_dir: root,
@@ -259,16 +260,11 @@ pub fn train_policy(cfg: &TrainJobConfig) -> Result<TrainJobReport, TrainJobErro
     })
 }
 
-/// The kept top-k checkpoint directories, best first, as recorded in `latest`'s metadata.
-fn ranked_checkpoints(
-    report: &olx_policy::train::TrainReport,
-) -> Result<Vec<PathBuf>, TrainJobError> {
-    let root = report
-        .latest
-        .parent()
-        .map(PathBuf::from)
-        .unwrap_or_default();
-    let meta = olx_policy::checkpoint::read_meta::<NetConfig>(&report.latest)?;
+/// The top-k checkpoints kept in the run checkpoint directory `root`, best validation DDIM MSE
+/// first, as recorded in `root/latest`'s metadata (empty when none was ranked). Errors when
+/// `latest`'s metadata cannot be read.
+pub fn ranked_checkpoints(root: &Path) -> Result<Vec<PathBuf>, olx_policy::error::PolicyError> {
+    let meta = olx_policy::checkpoint::read_meta::<NetConfig>(&root.join(LATEST))?;
     let mut top = meta.top_k;
     top.sort_by(|a, b| a.val_ddim_mse.total_cmp(&b.val_ddim_mse));
     Ok(top.into_iter().map(|e| root.join(e.dir_name)).collect())

@@ -7,10 +7,8 @@ use crate::report::{
     format_table, success_horizon, write_atomic, write_episodes_csv, write_success_horizon_csv,
     EpisodeRecord, HorizonPoint,
 };
-use indicatif::{ProgressBar, ProgressDrawTarget, ProgressStyle};
 use olx_core::env::Env;
 use serde::{Deserialize, Serialize};
-use std::io::IsTerminal;
 use std::path::{Path, PathBuf};
 use std::time::Instant;
 
@@ -158,7 +156,10 @@ where
         .map(|p| p.checkpoints.len())
         .sum::<usize>()
         * config.t_exec.len();
-    let bar = progress_bar((n_points * config.episodes) as u64);
+    let bar = crate::progress::bar(
+        (n_points * config.episodes) as u64,
+        "{elapsed_precise} [{bar:30}] {pos}/{len} episodes ({per_sec}, eta {eta}) {msg}",
+    );
 
     let started = Instant::now();
     let mut records = Vec::with_capacity(n_points * config.episodes);
@@ -281,19 +282,4 @@ fn validate(config: &SweepConfig) -> Result<(), EvalError> {
         ));
     }
     Ok(())
-}
-
-fn progress_bar(total: u64) -> ProgressBar {
-    let target = if std::io::stderr().is_terminal() {
-        ProgressDrawTarget::stderr()
-    } else {
-        ProgressDrawTarget::hidden()
-    };
-    let bar = ProgressBar::with_draw_target(Some(total), target);
-    if let Ok(style) = ProgressStyle::with_template(
-        "{elapsed_precise} [{bar:30}] {pos}/{len} episodes ({per_sec}, eta {eta}) {msg}",
-    ) {
-        bar.set_style(style.progress_chars("=> "));
-    }
-    bar
 }

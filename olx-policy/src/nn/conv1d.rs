@@ -135,7 +135,7 @@ impl Conv1d {
         let w = self.weight.permute((2, 1, 0))?.reshape((k * c, o))?;
         let y = cols.reshape((b * t_out, k * c))?.matmul(&w)?;
         let y = match &self.bias {
-            Some(bias) => y.broadcast_add(bias)?,
+            Some(bias) => super::bias::add_bias(&y, bias)?,
             None => y,
         };
         debug_assert_eq!(k, self.kernel_size);

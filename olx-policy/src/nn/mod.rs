@@ -14,6 +14,7 @@
 //! so a PyTorch state dict maps onto them name by name.
 
 pub mod attention;
+pub mod bias;
 pub mod conv1d;
 pub mod conv_block;
 pub mod dropout;

@@ -81,9 +81,7 @@ impl Upsample1d {
         let w = Tensor::cat(&[&top, &mid, &bot], 0)?;
         let bias = Tensor::cat(&[&self.bias, &self.bias], 0)?;
         let cols = unfold1d(x, 3, 1, 1)?.reshape((b * t, 3 * c))?;
-        cols.matmul(&w)?
-            .broadcast_add(&bias)?
-            .reshape((b, 2 * t, o))
+        super::bias::add_bias(&cols.matmul(&w)?, &bias)?.reshape((b, 2 * t, o))
     }
 }
 

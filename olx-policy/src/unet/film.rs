@@ -8,6 +8,7 @@
 //! Shapes: `x` `(B, T, in)`, `cond` `(B, cond_dim)` → `(B, T, out)`. Parameters:
 //! `block0.*`, `block1.*` ([`Conv1dBlock`]), `cond_proj.{weight,bias}`, `residual.*` (if any).
 
+use crate::nn::bias::film;
 use crate::nn::{linear, mish, Conv1d, Conv1dBlock, Linear};
 use candle_core::{Result, Tensor};
 use candle_nn::VarBuilder;
@@ -81,7 +82,7 @@ impl FilmResBlock {
         let h = if self.predict_scale {
             let scale = e.narrow(2, 0, self.out_channels)?;
             let bias = e.narrow(2, self.out_channels, self.out_channels)?;
-            h.broadcast_mul(&scale)?.broadcast_add(&bias)?
+            film(&h, &scale, &bias)?
         } else {
             h.broadcast_add(&e)?
         };

@@ -152,6 +152,7 @@ fn sweep_is_the_same_with_one_or_two_threads() {
     let run = |threads, sub: &str| {
         let cfg = SweepConfig {
             threads: Some(threads),
+            workers: Some(1),
             ..config(vec![3, 6])
         };
         sweep(&cfg, &dir.path().join(sub), make_env, load)
@@ -159,6 +160,45 @@ fn sweep_is_the_same_with_one_or_two_threads() {
             .records
     };
     assert_eq!(run(1, "one"), run(2, "two"));
+}
+
+#[test]
+fn sweep_is_the_same_with_one_or_three_workers() {
+    let dir = tempfile::tempdir().unwrap();
+    let run = |workers, sub: &str| {
+        let cfg = SweepConfig {
+            workers: Some(workers),
+            ..config(vec![1, 3, 10])
+        };
+        let out = dir.path().join(sub);
+        let summary = sweep(&cfg, &out, make_env, load).unwrap();
+        let csv = std::fs::read_to_string(out.join("success_horizon.csv")).unwrap();
+        (summary.records, csv)
+    };
+    let (one, one_csv) = run(1, "one");
+    let (three, three_csv) = run(3, "three");
+    // 3 (policy, checkpoint) pairs × 3 horizons × 4 episodes, in the same order.
+    assert_eq!(one.len(), 36);
+    assert_eq!(one, three);
+    assert_eq!(one_csv, three_csv);
+    // A failing checkpoint stops every worker with its error.
+    let failing = |name: &str, ckpt: &str| {
+        if ckpt == "c" {
+            Err(std::io::Error::other("corrupt weights"))
+        } else {
+            Ok(load(name, ckpt).unwrap())
+        }
+    };
+    let cfg = SweepConfig {
+        workers: Some(2),
+        ..config(vec![1, 3])
+    };
+    let err = sweep(&cfg, &dir.path().join("bad"), make_env, failing).unwrap_err();
+    assert!(
+        matches!(err, EvalError::Setup { .. }) && err.to_string().contains("checkpoint c"),
+        "{err}"
+    );
+    assert!(!dir.path().join("bad").join("episodes.csv").exists());
 }
 
 #[test]
@@ -197,6 +237,17 @@ fn config_defaults_and_errors() {
         sweep(&zero, dir.path(), make_env, load),
         Err(EvalError::InvalidConfig {
             field: "episodes",
+            ..
+        })
+    ));
+    let no_workers = SweepConfig {
+        workers: Some(0),
+        ..config(vec![1])
+    };
+    assert!(matches!(
+        sweep(&no_workers, dir.path(), make_env, load),
+        Err(EvalError::InvalidConfig {
+            field: "workers",
             ..
         })
     ));

@@ -10,6 +10,7 @@ use crate::report::{
 use olx_core::env::Env;
 use serde::{Deserialize, Serialize};
 use std::path::{Path, PathBuf};
+use std::sync::atomic::{AtomicBool, AtomicUsize, Ordering};
 use std::time::Instant;
 
 /// One policy of a sweep and the checkpoints to evaluate (names the loader understands, e.g.
@@ -45,9 +46,17 @@ pub struct SweepConfig {
     pub latency_steps: usize,
     /// Chunk-transition interpolation in ms (default off); see [`RolloutConfig::transition_ms`].
     pub transition_ms: Option<f64>,
-    /// Rayon threads for stepping; `None` (default) uses the global pool. Results do not
-    /// depend on it.
+    /// Rayon threads for stepping; `None` (default) uses the global pool, or with
+    /// `workers > 1` a share of the cores per worker. Results do not depend on it.
     pub threads: Option<usize>,
+    /// Sweep points (policy, checkpoint, `T_exec`) evaluated at once, each worker on its own
+    /// thread with its own `n_envs` environments and its own thread pool, so that the policy
+    /// calls of one worker overlap the stepping of another. Small networks on few cores run
+    /// faster this way than with every call split over all cores. `None` (default): one per
+    /// core. Results do not depend on it: every point resets its environments from the
+    /// same seeds and its policy from `policy_seed`. (A program running several workers should
+    /// call [`crate::cli::init_threads`] first.)
+    pub workers: Option<usize>,
     /// Title of the plot; default `"success horizon"`.
     pub title: String,
     /// Print the table to stdout at the end; default `true`.
@@ -69,6 +78,7 @@ impl Default for SweepConfig {
             latency_steps: 0,
             transition_ms: None,
             threads: None,
+            workers: None,
             title: "success horizon".to_string(),
             print_table: true,
             policies: Vec::new(),
@@ -110,21 +120,23 @@ pub struct SweepSummary {
 /// `summary.json`, `success_horizon.png` and `success_horizon.svg` (each atomically, after all
 /// episodes ran: an existing folder's files are replaced only by complete ones).
 ///
-/// `make_env(i)` creates environment slot `i` (`config.n_envs` of them, reused for all points);
-/// `load(policy, checkpoint)` loads one checkpoint of a policy as a [`ChunkPolicy`] (e.g. a
-/// [`super::DiffusionAdapter`], or a `Box<dyn ChunkPolicy>`). A progress bar with episodes/s is
-/// drawn on stderr when it is a terminal.
+/// `make_env(i)` creates environment slot `i` (`config.n_envs` of them per worker, reused for
+/// all of that worker's points); `load(policy, checkpoint)` loads one checkpoint of a policy
+/// as a [`ChunkPolicy`] (e.g. a [`super::DiffusionAdapter`], or a `Box<dyn ChunkPolicy>`), on
+/// the worker thread that evaluates it. The records come in the order policy, checkpoint,
+/// `T_exec`, seed, whatever `config.workers` is. A progress bar with episodes/s is drawn on
+/// stderr when it is a terminal.
 ///
-/// Errors: [`EvalError::InvalidConfig`] (no policies or checkpoints, no horizons, zero episodes
-/// or environments), [`EvalError::Setup`] when an env or policy cannot be made, the rollout
-/// errors (e.g. [`EvalError::ChunkTooShort`] when a `T_exec` exceeds a policy's chunk), and
-/// [`EvalError::Io`] when writing a table fails. A plot that cannot be drawn is reported in
-/// [`SweepSummary::plot_error`] (and on stderr), not as an error.
+/// Errors: [`EvalError::InvalidConfig`] (no policies or checkpoints, no horizons, zero episodes,
+/// environments, workers or threads), [`EvalError::Setup`] when an env or policy cannot be made,
+/// the rollout errors (e.g. [`EvalError::ChunkTooShort`] when a `T_exec` exceeds a policy's
+/// chunk), and [`EvalError::Io`] when writing a table fails. A plot that cannot be drawn is
+/// reported in [`SweepSummary::plot_error`] (and on stderr), not as an error.
 pub fn sweep<E, EE, P, PE>(
     config: &SweepConfig,
     out_dir: &Path,
-    mut make_env: impl FnMut(usize) -> Result<E, EE>,
-    mut load: impl FnMut(&str, &str) -> Result<P, PE>,
+    make_env: impl Fn(usize) -> Result<E, EE> + Sync,
+    load: impl Fn(&str, &str) -> Result<P, PE> + Sync,
 ) -> Result<SweepSummary, EvalError>
 where
     E: Env,
@@ -133,70 +145,61 @@ where
     PE: std::error::Error + Send + Sync + 'static,
 {
     validate(config)?;
-    let pool = match config.threads {
-        Some(n) => Some(
-            rayon::ThreadPoolBuilder::new()
-                .num_threads(n)
-                .build()
-                .map_err(|e| EvalError::ThreadPool(e.to_string()))?,
-        ),
-        None => None,
-    };
-    let mut envs = Vec::with_capacity(config.n_envs);
-    for i in 0..config.n_envs {
-        envs.push(make_env(i).map_err(|e| EvalError::Setup {
-            what: format!("environment {i}"),
-            source: Box::new(e),
-        })?);
-    }
     let seeds = sweep_seeds(config.seed_base, config.episodes);
-    let n_points: usize = config
-        .policies
-        .iter()
-        .map(|p| p.checkpoints.len())
-        .sum::<usize>()
-        * config.t_exec.len();
+    let points = sweep_points(config);
     let bar = crate::progress::bar(
-        (n_points * config.episodes) as u64,
+        (points.len() * config.episodes) as u64,
         "{elapsed_precise} [{bar:30}] {pos}/{len} episodes ({per_sec}, eta {eta}) {msg}",
     );
+    let cores = std::thread::available_parallelism().map_or(1, |n| n.get());
+    let workers = config.workers.unwrap_or(cores).min(points.len());
+    let mut order: Vec<usize> = (0..points.len()).collect();
+    if workers > 1 {
+        // Short horizons call the policy most often: hand them out first so that the workers
+        // finish together. (One worker keeps the record order: one load per checkpoint.)
+        order.sort_by_key(|&i| points[i].t_exec);
+    }
+    let job = SweepJob {
+        config,
+        seeds: &seeds,
+        points: &points,
+        order,
+        next: AtomicUsize::new(0),
+        failed: AtomicBool::new(false),
+        bar: &bar,
+    };
 
     let started = Instant::now();
-    let mut records = Vec::with_capacity(n_points * config.episodes);
-    for entry in &config.policies {
-        for ckpt in &entry.checkpoints {
-            let mut policy = load(&entry.name, ckpt).map_err(|e| EvalError::Setup {
-                what: format!("policy {}, checkpoint {ckpt}", entry.name),
-                source: Box::new(e),
-            })?;
-            let t_o = policy.n_obs_steps();
-            for &t_exec in &config.t_exec {
-                bar.set_message(format!("{} {ckpt} T_exec={t_exec}", entry.name));
-                let rc = RolloutConfig {
-                    t_exec,
-                    max_steps: config.max_steps,
-                    batched: config.batched,
-                    latency_steps: config.latency_steps,
-                    transition_ms: config.transition_ms,
-                    policy_seed: config.policy_seed,
-                };
-                let mut tick = |_: &EpisodeOutcome| bar.inc(1);
-                let out = rollout_with(
-                    &mut envs,
-                    &mut policy,
-                    &seeds,
-                    &rc,
-                    pool.as_ref(),
-                    &mut tick,
-                )?;
-                records.extend(
-                    out.episodes
-                        .iter()
-                        .map(|o| o.record(&entry.name, t_o, t_exec, ckpt)),
-                );
-            }
+    let mut per_point: Vec<PointRecords> = if workers <= 1 {
+        let pool = thread_pool(config.threads)?;
+        job.work(&make_env, &load, pool.as_ref())?
+    } else {
+        let threads = config.threads.unwrap_or((cores / workers).max(1));
+        let results: Vec<Result<Vec<PointRecords>, EvalError>> = std::thread::scope(|scope| {
+            let handles: Vec<_> = (0..workers)
+                .map(|_| {
+                    let (job, make_env, load) = (&job, &make_env, &load);
+                    scope.spawn(move || {
+                        // The worker's policy calls run inside its own pool too, so their
+                        // matrix products do not spread over the other workers' cores.
+                        let pool = thread_pool(Some(threads))?.expect("threads is set");
+                        pool.install(|| job.work(make_env, load, None))
+                    })
+                })
+                .collect();
+            handles
+                .into_iter()
+                .map(|h| h.join().unwrap_or_else(|p| std::panic::resume_unwind(p)))
+                .collect()
+        });
+        let mut all = Vec::new();
+        for r in results {
+            all.extend(r?);
         }
-    }
+        all
+    };
+    per_point.sort_by_key(|(i, _)| *i);
+    let records: Vec<EpisodeRecord> = per_point.into_iter().flat_map(|(_, r)| r).collect();
     bar.finish_and_clear();
     let elapsed_s = started.elapsed().as_secs_f64();
 
@@ -246,6 +249,150 @@ where
     Ok(summary)
 }
 
+/// One sweep point: a policy's checkpoint at one execution horizon.
+#[derive(Debug, Clone, Copy)]
+struct Point {
+    policy: usize,
+    checkpoint: usize,
+    t_exec: usize,
+}
+
+/// The sweep's points in record order (policy, checkpoint, `T_exec`).
+fn sweep_points(config: &SweepConfig) -> Vec<Point> {
+    let mut points = Vec::new();
+    for (policy, entry) in config.policies.iter().enumerate() {
+        for checkpoint in 0..entry.checkpoints.len() {
+            for &t_exec in &config.t_exec {
+                points.push(Point {
+                    policy,
+                    checkpoint,
+                    t_exec,
+                });
+            }
+        }
+    }
+    points
+}
+
+fn thread_pool(threads: Option<usize>) -> Result<Option<rayon::ThreadPool>, EvalError> {
+    threads
+        .map(|n| {
+            rayon::ThreadPoolBuilder::new()
+                .num_threads(n)
+                .build()
+                .map_err(|e| EvalError::ThreadPool(e.to_string()))
+        })
+        .transpose()
+}
+
+/// One sweep point's index (into the point list) and its episodes' records.
+type PointRecords = (usize, Vec<EpisodeRecord>);
+
+/// What the workers of a sweep share: the points, a cursor into them and the progress bar.
+struct SweepJob<'a> {
+    config: &'a SweepConfig,
+    seeds: &'a [u64],
+    points: &'a [Point],
+    /// The order in which points are handed out.
+    order: Vec<usize>,
+    /// The next entry of `order` to take.
+    next: AtomicUsize,
+    /// Set by the first worker that fails, so that the others stop.
+    failed: AtomicBool,
+    bar: &'a indicatif::ProgressBar,
+}
+
+impl SweepJob<'_> {
+    /// Takes points until none is left, returning each point's index and records. The
+    /// environments are made on the first point; a checkpoint is loaded when it changes.
+    fn work<E, EE, P, PE>(
+        &self,
+        make_env: &(impl Fn(usize) -> Result<E, EE> + Sync),
+        load: &(impl Fn(&str, &str) -> Result<P, PE> + Sync),
+        pool: Option<&rayon::ThreadPool>,
+    ) -> Result<Vec<PointRecords>, EvalError>
+    where
+        E: Env,
+        EE: std::error::Error + Send + Sync + 'static,
+        P: ChunkPolicy,
+        PE: std::error::Error + Send + Sync + 'static,
+    {
+        let r = self.work_inner(make_env, load, pool);
+        if r.is_err() {
+            self.failed.store(true, Ordering::Relaxed);
+        }
+        r
+    }
+
+    fn work_inner<E, EE, P, PE>(
+        &self,
+        make_env: &(impl Fn(usize) -> Result<E, EE> + Sync),
+        load: &(impl Fn(&str, &str) -> Result<P, PE> + Sync),
+        pool: Option<&rayon::ThreadPool>,
+    ) -> Result<Vec<PointRecords>, EvalError>
+    where
+        E: Env,
+        EE: std::error::Error + Send + Sync + 'static,
+        P: ChunkPolicy,
+        PE: std::error::Error + Send + Sync + 'static,
+    {
+        let config = self.config;
+        let mut envs: Vec<E> = Vec::new();
+        let mut loaded: Option<((usize, usize), P)> = None;
+        let mut out = Vec::new();
+        loop {
+            if self.failed.load(Ordering::Relaxed) {
+                return Ok(out);
+            }
+            let k = self.next.fetch_add(1, Ordering::Relaxed);
+            let Some(&index) = self.order.get(k) else {
+                return Ok(out);
+            };
+            let point = self.points[index];
+            if envs.is_empty() {
+                for i in 0..config.n_envs {
+                    envs.push(make_env(i).map_err(|e| EvalError::Setup {
+                        what: format!("environment {i}"),
+                        source: Box::new(e),
+                    })?);
+                }
+            }
+            let entry = &config.policies[point.policy];
+            let ckpt = &entry.checkpoints[point.checkpoint];
+            let key = (point.policy, point.checkpoint);
+            if loaded.as_ref().map(|(k, _)| *k) != Some(key) {
+                drop(loaded.take()); // free the previous checkpoint before loading the next
+                let policy = load(&entry.name, ckpt).map_err(|e| EvalError::Setup {
+                    what: format!("policy {}, checkpoint {ckpt}", entry.name),
+                    source: Box::new(e),
+                })?;
+                loaded = Some((key, policy));
+            }
+            let policy = &mut loaded.as_mut().expect("loaded above").1;
+            let t_o = policy.n_obs_steps();
+            let t_exec = point.t_exec;
+            self.bar
+                .set_message(format!("{} {ckpt} T_exec={t_exec}", entry.name));
+            let rc = RolloutConfig {
+                t_exec,
+                max_steps: config.max_steps,
+                batched: config.batched,
+                latency_steps: config.latency_steps,
+                transition_ms: config.transition_ms,
+                policy_seed: config.policy_seed,
+            };
+            let mut tick = |_: &EpisodeOutcome| self.bar.inc(1);
+            let rollout = rollout_with(&mut envs, policy, self.seeds, &rc, pool, &mut tick)?;
+            let records = rollout
+                .episodes
+                .iter()
+                .map(|o| o.record(&entry.name, t_o, t_exec, ckpt))
+                .collect();
+            out.push((index, records));
+        }
+    }
+}
+
 fn validate(config: &SweepConfig) -> Result<(), EvalError> {
     if config.policies.is_empty() {
         return Err(EvalError::config(
@@ -273,6 +420,13 @@ fn validate(config: &SweepConfig) -> Result<(), EvalError> {
     }
     if config.n_envs == 0 {
         return Err(EvalError::config("n_envs", 0, "must be at least 1"));
+    }
+    if config.workers == Some(0) {
+        return Err(EvalError::config(
+            "workers",
+            0,
+            "must be at least 1 (or unset)",
+        ));
     }
     if config.threads == Some(0) {
         return Err(EvalError::config(

@@ -18,6 +18,7 @@
 use crate::catalog::{ExpertName, TaskName};
 use olx_core::dataset::{DatasetError, Episode, EpisodeMeta, EpisodeStore, Schema};
 use olx_core::env::EnvError;
+use olx_experts::noise::{ExecutionNoise, NoiseConfigError};
 use olx_experts::pusht::non_markovian::NonMarkovianConfigError;
 use olx_experts::pusht::NonMarkovianConfig;
 use olx_experts::rollout::Episode as ExpertEpisode;
@@ -61,6 +62,9 @@ pub struct DemosConfig {
     pub if_exists: IfExists,
     /// The injections of the `non_markovian` expert (default: all on; ignored otherwise).
     pub non_markovian: NonMarkovianConfig,
+    /// "Record clean, execute noisy": Gaussian noise on the executed actions, the expert's
+    /// clean action recorded (default `None`: no noise). See `olx_experts::noise`.
+    pub noise: Option<ExecutionNoise>,
 }
 
 impl Default for DemosConfig {
@@ -75,6 +79,7 @@ impl Default for DemosConfig {
             out: PathBuf::from("demos.zarr"),
             if_exists: IfExists::Error,
             non_markovian: NonMarkovianConfig::default(),
+            noise: None,
         }
     }
 }
@@ -139,6 +144,9 @@ pub enum DemosError {
     /// The non-Markovian expert's config is invalid.
     #[error("demos config: non_markovian: {0}")]
     Expert(#[from] NonMarkovianConfigError),
+    /// The execution noise does not fit the task's action.
+    #[error("demos config: noise: {0}")]
+    Noise(#[from] NoiseConfigError),
     /// The store could not be written or read.
     #[error(transparent)]
     Dataset(#[from] DatasetError),
@@ -213,6 +221,9 @@ pub fn generate_demos(cfg: &DemosConfig) -> Result<DemosReport, DemosError> {
             value: "0".into(),
             reason: "must be at least 1 (or unset)",
         });
+    }
+    if let Some(noise) = &cfg.noise {
+        noise.validate(cfg.task.action_dim())?;
     }
     let started = Instant::now();
     let out = &cfg.out;
@@ -296,6 +307,17 @@ fn reuse(cfg: &DemosConfig, started: Instant) -> Result<DemosReport, DemosError>
             "its expert settings differ from the config's `non_markovian` table".into(),
         ));
     }
+    let want_noise = noise_json(cfg);
+    if store.metas().iter().any(|m| {
+        m.extra
+            .get("execution_noise")
+            .unwrap_or(&serde_json::Value::Null)
+            != &want_noise
+    }) {
+        return Err(mismatch(
+            "its episodes were executed with other `noise` settings".into(),
+        ));
+    }
     if store.n_episodes() < cfg.episodes {
         return Err(mismatch(format!(
             "it holds {} episodes, the config asks for {}",
@@ -314,6 +336,11 @@ fn reuse(cfg: &DemosConfig, started: Instant) -> Result<DemosReport, DemosError>
         reused: true,
         elapsed_s: started.elapsed().as_secs_f64(),
     })
+}
+
+/// The `noise` settings as recorded in each episode's metadata (`null` for none).
+fn noise_json(cfg: &DemosConfig) -> serde_json::Value {
+    serde_json::to_value(&cfg.noise).unwrap_or(serde_json::Value::Null)
 }
 
 /// Generates into a fresh store at `path`; returns (attempts, steps).
@@ -337,8 +364,12 @@ fn write_store(cfg: &DemosConfig, path: &Path) -> Result<(usize, usize), DemosEr
         let seeds: Vec<u64> = (attempts..attempts + n)
             .map(|i| cfg.seed_base.wrapping_add(i as u64))
             .collect();
-        let batch =
-            olx_experts::demos::generate(&seeds, || cfg.task.make_env(), || prototype.clone())?;
+        let batch = olx_experts::demos::generate_with(
+            &seeds,
+            || cfg.task.make_env(),
+            || prototype.clone(),
+            cfg.noise.as_ref(),
+        )?;
         attempts += n;
         for ep in &batch.episodes {
             if kept == cfg.episodes {
@@ -349,7 +380,11 @@ fn write_store(cfg: &DemosConfig, path: &Path) -> Result<(usize, usize), DemosEr
                 expert: label.clone(),
                 expert_config: config_json.clone(),
                 success: true,
-                extra: serde_json::json!({ "task": cfg.task, "steps": ep.outcome.steps }),
+                extra: serde_json::json!({
+                    "task": cfg.task,
+                    "steps": ep.outcome.steps,
+                    "execution_noise": noise_json(cfg),
+                }),
             };
             store.append_episode(&to_dataset_episode(cfg.task, &schema, ep, meta)?)?;
             kept += 1;

@@ -5,7 +5,8 @@
 //! results are collected in seed order, so the output is identical whatever the thread count.
 
 use crate::expert::Expert;
-use crate::rollout::{run_episode, Episode, EpisodeOutcome};
+use crate::noise::ExecutionNoise;
+use crate::rollout::{run_episode_with, Episode, EpisodeOutcome};
 use olx_core::env::{Env, EnvError};
 use rayon::prelude::*;
 
@@ -33,12 +34,29 @@ where
     FE: Fn() -> Result<E, EnvError> + Sync,
     FX: Fn() -> X + Sync,
 {
+    generate_with(seeds, make_env, make_expert, None)
+}
+
+/// [`generate`] with every episode executed under `noise` (the clean expert actions are
+/// recorded; see [`crate::noise`]). Same errors.
+pub fn generate_with<E, X, FE, FX>(
+    seeds: &[u64],
+    make_env: FE,
+    make_expert: FX,
+    noise: Option<&ExecutionNoise>,
+) -> Result<DemoBatch, EnvError>
+where
+    E: Env,
+    X: Expert,
+    FE: Fn() -> Result<E, EnvError> + Sync,
+    FX: Fn() -> X + Sync,
+{
     let results: Vec<Result<Episode, EnvError>> = seeds
         .par_iter()
         .map_init(
             || (make_env(), make_expert()),
             |(env, expert), &seed| match env {
-                Ok(env) => run_episode(env, expert, seed),
+                Ok(env) => run_episode_with(env, expert, seed, noise),
                 Err(e) => Err(e.clone()),
             },
         )

@@ -7,14 +7,17 @@
 //!   sticky transitions, latent-count alignment maneuvers, idle pauses), each switchable in
 //!   [`pusht::NonMarkovianConfig`].
 //! - [`rollout::run_episode`]: one seeded expert episode in an [`olx_core::env::Env`].
-//! - [`demos::generate`]: seeded demos across threads (rayon), successful episodes only.
+//! - [`demos::generate`]: seeded demos across threads (rayon), successful episodes only;
+//!   [`demos::generate_with`] executes them with [`noise::ExecutionNoise`] ("record clean,
+//!   execute noisy").
 //!
 //! Still to come: the Markovian FSM experts of the Panda scenes, their non-Markovian variants
 //! (the same injections plus a sequential stored FSM state), Kitchen's chained subtask
-//! experts, HG-DAgger corrections, exploratory noise injection.
+//! experts, HG-DAgger corrections.
 
 pub mod demos;
 pub mod expert;
+pub mod noise;
 pub mod pusht;
 pub mod rollout;
 

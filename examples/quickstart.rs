@@ -15,6 +15,7 @@ use clap::Parser;
 static GLOBAL: mimalloc::MiMalloc = mimalloc::MiMalloc;
 
 fn main() -> std::process::ExitCode {
+    olx::cli::init_threads();
     let args = std::iter::once("olx".to_string())
         .chain(std::iter::once("quickstart".to_string()))
         .chain(std::env::args().skip(1));

@@ -61,6 +61,21 @@ pub struct ConfigArgs {
     pub print_config: bool,
 }
 
+/// Prepares the process's thread pools for olx's parallel jobs; call it first thing in
+/// `main`, before any other thread starts.
+///
+/// olx runs independent jobs side by side (policies trained at once, sweep workers), each on
+/// its own cores. candle's element-wise worker pool (one thread per core, spinning between
+/// calls) would compete with them for those cores, slowing two concurrent training runs by
+/// about 40%, so unless `CANDLE_NUM_THREADS` is set this sets it to 1: large element-wise
+/// operations then run on the calling thread. Matrix products still use `RAYON_NUM_THREADS`.
+pub fn init_threads() {
+    if std::env::var_os("CANDLE_NUM_THREADS").is_none() {
+        // Safe here: no other thread exists yet to read the environment concurrently.
+        std::env::set_var("CANDLE_NUM_THREADS", "1");
+    }
+}
+
 /// The subcommands.
 #[derive(Debug, Subcommand)]
 pub enum Command {
@@ -68,7 +83,8 @@ pub enum Command {
     ///
     /// Keys: task ("pusht-m" | "pusht-d"), expert ("markovian" | "non_markovian"), episodes
     /// (successful episodes kept), seed_base, max_attempts, threads, out, if_exists ("error" |
-    /// "reuse" | "overwrite").
+    /// "reuse" | "overwrite"), [non_markovian] (the injections), [noise] (std, clean_fraction:
+    /// executed-action noise, clean actions recorded).
     Demos(ConfigArgs),
     /// Train a Diffusion Policy on a demo store.
     ///
@@ -80,7 +96,7 @@ pub enum Command {
     /// Sweep policies × checkpoints × T_exec × episodes; write tables and plots.
     ///
     /// Keys: task, out, max_checkpoints, [sweep] (t_exec, episodes, n_envs, seed_base,
-    /// policy_seed, max_steps, batched, latency_steps, transition_ms, threads, title,
+    /// policy_seed, max_steps, batched, latency_steps, transition_ms, workers, threads, title,
     /// [[sweep.policies]] name + checkpoints). A checkpoint may be a run's checkpoint
     /// directory: its best kept checkpoints are evaluated.
     Sweep(ConfigArgs),
@@ -90,8 +106,8 @@ pub enum Command {
     Plot(PlotArgs),
     /// Run the quick-start experiment: demos → training → sweep for each expert.
     ///
-    /// Keys: out, task, experts, demos, demo_seed_base, max_checkpoints, [train] (as `olx
-    /// train`), [sweep] (as `olx sweep`'s [sweep]), [videos] (seeds, t_exec, camera, size).
+    /// Keys: out, task, experts, demos, demo_seed_base, [noise], train_jobs, max_checkpoints, [train]
+    /// (as `olx train`), [sweep] (as `olx sweep`'s [sweep]), [videos] (seeds, t_exec, camera, size).
     Quickstart(ConfigArgs),
 }
 

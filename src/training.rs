@@ -21,13 +21,16 @@
 
 use crate::catalog::TaskName;
 use candle_core::Device;
+use indicatif::{MultiProgress, ProgressBar, ProgressDrawTarget, ProgressStyle};
 use olx_core::dataset::{SamplerConfig, SplitConfig};
 use olx_policy::checkpoint::LATEST;
 use olx_policy::config::TrainConfig;
 use olx_policy::net::{NetConfig, ShortRange, UnetType};
 use olx_policy::train::{BatchSource, SequenceSource, SourceError, SourceKeys, Trainer};
 use serde::{Deserialize, Serialize};
+use std::io::IsTerminal;
 use std::path::{Path, PathBuf};
+use std::sync::atomic::{AtomicUsize, Ordering};
 use std::time::Instant;
 
 /// The tunable part of the network (widths of inputs and outputs come from the data).
@@ -196,6 +199,23 @@ impl TrainJobConfig {
 /// missing, unreadable, or lacks the task's keys; [`TrainJobError::Policy`] for a bad network
 /// or training config, a dataset too small for one batch, or a non-finite loss.
 pub fn train_policy(cfg: &TrainJobConfig) -> Result<TrainJobReport, TrainJobError> {
+    train(cfg, None)
+}
+
+/// [`train_policy`] drawing its progress on `bar` (e.g. one line of an indicatif
+/// `MultiProgress` when several policies train at once; see
+/// `olx_policy::train::Trainer::set_progress_bar`). Same errors.
+pub fn train_policy_with_progress(
+    cfg: &TrainJobConfig,
+    bar: indicatif::ProgressBar,
+) -> Result<TrainJobReport, TrainJobError> {
+    train(cfg, Some(bar))
+}
+
+fn train(
+    cfg: &TrainJobConfig,
+    bar: Option<indicatif::ProgressBar>,
+) -> Result<TrainJobReport, TrainJobError> {
     cfg.validate()?;
     let started = Instant::now();
     let horizon = cfg.t_o + cfg.t_p - 1;
@@ -243,6 +263,9 @@ pub fn train_policy(cfg: &TrainJobConfig) -> Result<TrainJobReport, TrainJobErro
         tc.num_epochs = (steps as usize).div_ceil(per_epoch).max(1);
     }
     let mut trainer = Trainer::new(net, tc, &train, &cfg.out, Device::Cpu)?;
+    if let Some(bar) = bar {
+        trainer.set_progress_bar(bar);
+    }
     let val_src: Option<&dyn BatchSource> = if val.is_empty() { None } else { Some(&val) };
     let report = trainer.train(&train, val_src, None)?;
     let root = trainer.checkpoint_root();
@@ -258,6 +281,88 @@ pub fn train_policy(cfg: &TrainJobConfig) -> Result<TrainJobReport, TrainJobErro
         best_val_mse: report.best.as_ref().map(|b| b.val_ddim_mse),
         elapsed_s: started.elapsed().as_secs_f64(),
     })
+}
+
+/// Trains several policies, `at_once` of them at a time (default `None`: one per core, at most
+/// one per job), each on its own thread with an equal share of the cores; returns each job's
+/// result in order. `jobs` pairs a name (the prefix of its progress line) with its config.
+///
+/// Small networks on few cores train faster this way than one run after another on all cores
+/// (about 2× on 2 cores, see BENCHMARKS.md): the runs' per-operation overheads overlap instead
+/// of each matrix product being split. A program that trains several at once should call
+/// [`crate::cli::init_threads`] first. Each run's errors are those of [`train_policy`].
+pub fn train_policies(
+    jobs: &[(String, TrainJobConfig)],
+    at_once: Option<usize>,
+) -> Vec<Result<TrainJobReport, TrainJobError>> {
+    if jobs.is_empty() {
+        return Vec::new();
+    }
+    let cores = std::thread::available_parallelism().map_or(1, |n| n.get());
+    let at_once = at_once.unwrap_or(cores).clamp(1, jobs.len());
+    if at_once == 1 {
+        return jobs.iter().map(|(_, tc)| train_policy(tc)).collect();
+    }
+    let threads = (cores / at_once).max(1);
+    let multi = MultiProgress::with_draw_target(if std::io::stderr().is_terminal() {
+        ProgressDrawTarget::stderr()
+    } else {
+        ProgressDrawTarget::hidden()
+    });
+    let style = ProgressStyle::with_template(
+        "{prefix:>14} {bar:30} {pos}/{len} steps {per_sec} | {msg} [{elapsed_precise}<{eta_precise}]",
+    )
+    .map(|s| s.progress_chars("=> "));
+    let bars: Vec<ProgressBar> = jobs
+        .iter()
+        .map(|(name, _)| {
+            let b = multi.add(ProgressBar::new(0));
+            if let Ok(style) = &style {
+                b.set_style(style.clone());
+            }
+            b.set_prefix(name.clone());
+            b
+        })
+        .collect();
+    let next = AtomicUsize::new(0);
+    let done: Vec<Vec<(usize, Result<TrainJobReport, TrainJobError>)>> =
+        std::thread::scope(|scope| {
+            let handles: Vec<_> = (0..at_once)
+                .map(|_| {
+                    let (bars, next) = (&bars, &next);
+                    scope.spawn(move || {
+                        // Each run's matrix products stay on its own share of the cores.
+                        let pool = rayon::ThreadPoolBuilder::new().num_threads(threads).build();
+                        let mut out = Vec::new();
+                        loop {
+                            let i = next.fetch_add(1, Ordering::Relaxed);
+                            let Some((_, tc)) = jobs.get(i) else {
+                                return out;
+                            };
+                            let bar = Some(bars[i].clone());
+                            let r = match &pool {
+                                Ok(pool) => pool.install(|| train(tc, bar)),
+                                Err(_) => train(tc, bar),
+                            };
+                            out.push((i, r));
+                        }
+                    })
+                })
+                .collect();
+            handles
+                .into_iter()
+                .map(|h| h.join().unwrap_or_else(|p| std::panic::resume_unwind(p)))
+                .collect()
+        });
+    let mut results: Vec<Option<Result<TrainJobReport, TrainJobError>>> =
+        (0..jobs.len()).map(|_| None).collect();
+    for (i, r) in done.into_iter().flatten() {
+        results[i] = Some(r);
+    }
+    results
+        .into_iter()
+        .map(|r| r.expect("every job ran"))
+        .collect()
 }
 
 /// The top-k checkpoints kept in the run checkpoint directory `root`, best validation DDIM MSE

@@ -260,3 +260,158 @@ fn non_markovian_demos_record_their_injections_and_reuse_checks_them() {
     .unwrap_err();
     assert!(e.to_string().contains("non_markovian"), "{e}");
 }
+
+#[test]
+fn noisy_demos_record_the_clean_expert_actions_and_reuse_checks_the_noise() {
+    use olx_experts::noise::ExecutionNoise;
+    use olx_experts::Expert;
+
+    let dir = tempfile::tempdir().unwrap();
+    let (clean_path, noisy_path) = (dir.path().join("clean.zarr"), dir.path().join("noisy.zarr"));
+    let noise = ExecutionNoise {
+        std: vec![0.01],
+        clean_fraction: 0.0,
+    };
+    generate_demos(&demos(&clean_path, 2, 2)).unwrap();
+    let noisy = DemosConfig {
+        noise: Some(noise.clone()),
+        ..demos(&noisy_path, 2, 2)
+    };
+    generate_demos(&noisy).unwrap();
+    let (clean, store) = (
+        EpisodeStore::open(&clean_path).unwrap(),
+        EpisodeStore::open(&noisy_path).unwrap(),
+    );
+    assert_eq!(
+        store.metas()[0].extra["execution_noise"],
+        serde_json::to_value(&noise).unwrap()
+    );
+    // The noise changed what was executed: the same seed visits other states.
+    let first = |s: &EpisodeStore| s.episode(0).unwrap().f32("agent_pos").unwrap().to_owned();
+    assert_eq!(clean.metas()[0].seed, store.metas()[0].seed);
+    assert_ne!(first(&clean), first(&store));
+
+    // Replaying the noisy episode's executed actions is not possible from the store, but the
+    // recorded labels can be checked: the Markovian expert acts on the last two frames only,
+    // so a fresh expert given frames t−1 and t of a real noisy rollout must reproduce label t.
+    let task = TaskName::PushTM;
+    let mut env = task.make_env().unwrap();
+    let mut expert = ExpertName::Markovian.make(task);
+    let seed = store.metas()[0].seed;
+    let ep =
+        olx_experts::rollout::run_episode_with(&mut env, &mut expert, seed, Some(&noise)).unwrap();
+    let mut labelled = 0;
+    for t in 1..ep.actions.len() {
+        let mut fresh = ExpertName::Markovian.make(task);
+        fresh.reset(seed);
+        let again = fresh.act(&ep.observations[t - 1..=t]);
+        assert_eq!(
+            again, ep.actions[t],
+            "step {t}: the record is not the clean label"
+        );
+        labelled += 1;
+    }
+    assert!(labelled > 5);
+    // The store holds exactly that episode's labels.
+    let actions = store
+        .episode(0)
+        .unwrap()
+        .f32(task.action_key())
+        .unwrap()
+        .to_owned()
+        .into_dimensionality::<ndarray::Ix2>()
+        .unwrap();
+    assert_eq!(actions.nrows(), ep.actions.len());
+    for (row, a) in actions.rows().into_iter().zip(&ep.actions) {
+        let want: Vec<f32> = a.iter().map(|&v| v as f32).collect();
+        assert_eq!(row.to_vec(), want);
+    }
+
+    // Reuse checks the noise: other settings are refused, the same ones reused.
+    let reuse = DemosConfig {
+        if_exists: IfExists::Reuse,
+        ..noisy.clone()
+    };
+    assert!(generate_demos(&reuse).unwrap().reused);
+    let e = generate_demos(&DemosConfig {
+        noise: None,
+        ..reuse.clone()
+    })
+    .unwrap_err();
+    assert!(e.to_string().contains("noise"), "{e}");
+    // A noise that does not fit the action is named.
+    let e = generate_demos(&DemosConfig {
+        noise: Some(ExecutionNoise {
+            std: vec![0.01; 3],
+            clean_fraction: 0.0,
+        }),
+        out: dir.path().join("bad.zarr"),
+        ..noisy
+    })
+    .unwrap_err();
+    assert!(
+        matches!(e, DemosError::Noise(_)) && e.to_string().contains("3 values"),
+        "{e}"
+    );
+    assert!(!dir.path().join("bad.zarr").exists());
+}
+
+#[test]
+fn policies_trained_side_by_side_equal_those_trained_one_by_one() {
+    use olx::training::train_policies;
+    let dir = tempfile::tempdir().unwrap();
+    let store = dir.path().join("demos.zarr");
+    generate_demos(&demos(&store, 3, 2)).unwrap();
+    let job = |name: &str, seed: u64, tag: &str| {
+        let mut tc = TrainJobConfig {
+            dataset: store.clone(),
+            out: dir.path().join(tag).join(name),
+            t_p: 6,
+            steps: Some(8),
+            val_ratio: 0.0,
+            net: NetSettings {
+                down_dims: vec![16, 32],
+                diffusion_step_embed_dim: 16,
+                ..NetSettings::default()
+            },
+            ..TrainJobConfig::default()
+        };
+        tc.train.seed = seed;
+        tc.train.batch_size = 16;
+        tc.train.val_batch_size = 8;
+        tc.train.warmup_steps = 2;
+        tc.train.progress = false;
+        (name.to_string(), tc)
+    };
+    let jobs = |tag: &str| vec![job("a", 1, tag), job("b", 2, tag), job("c", 3, tag)];
+    let one = train_policies(&jobs("one"), Some(1));
+    let two = train_policies(&jobs("two"), Some(2));
+    assert_eq!(one.len(), 3);
+    for (p, q) in one.iter().zip(&two) {
+        let (p, q) = (p.as_ref().unwrap(), q.as_ref().unwrap());
+        assert_eq!(p.steps, q.steps);
+        assert_eq!(
+            p.final_loss.to_bits(),
+            q.final_loss.to_bits(),
+            "{p:?} vs {q:?}"
+        );
+        let weights = |r: &olx::training::TrainJobReport| {
+            std::fs::read(r.checkpoint_dir.join("latest").join("model.safetensors")).unwrap()
+        };
+        assert_eq!(weights(p), weights(q));
+    }
+    // Different seeds train different policies, and each result is in its job's place.
+    let a = one[0].as_ref().unwrap();
+    let b = one[1].as_ref().unwrap();
+    assert_ne!(a.final_loss, b.final_loss);
+    assert!(a
+        .checkpoint_dir
+        .starts_with(dir.path().join("one").join("a")));
+    // A failing job reports its own error; the others still train.
+    let mut bad = jobs("bad");
+    bad[1].1.dataset = dir.path().join("missing.zarr");
+    let r = train_policies(&bad, Some(2));
+    assert!(r[0].is_ok() && r[2].is_ok());
+    let e = r[1].as_ref().unwrap_err().to_string();
+    assert!(e.contains("missing.zarr"), "{e}");
+}

@@ -6,6 +6,7 @@ use clap::Parser;
 static GLOBAL: mimalloc::MiMalloc = mimalloc::MiMalloc;
 
 fn main() -> std::process::ExitCode {
+    olx::cli::init_threads();
     let cli = olx::cli::Cli::parse();
     match olx::cli::run(cli) {
         Ok(()) => std::process::ExitCode::SUCCESS,

@@ -153,6 +153,7 @@ pub struct Trainer<C: ModelConfig> {
     history: Vec<EpochRecord>,
     top_k: Vec<TopKEntry>,
     out_dir: PathBuf,
+    bar: Option<ProgressBar>,
 }
 
 impl<C: ModelConfig> Trainer<C> {
@@ -225,6 +226,7 @@ impl<C: ModelConfig> Trainer<C> {
             history: Vec::new(),
             top_k: Vec::new(),
             out_dir: out_dir.to_path_buf(),
+            bar: None,
         })
     }
 
@@ -339,6 +341,13 @@ impl<C: ModelConfig> Trainer<C> {
         }
     }
 
+    /// Draws the progress of [`Trainer::train`] on `bar` (e.g. one line of an indicatif
+    /// `MultiProgress` when several runs train at once) instead of a bar of its own, whatever
+    /// `progress` says. Its length is set to the run's total steps; its style is kept if set.
+    pub fn set_progress_bar(&mut self, bar: ProgressBar) {
+        self.bar = Some(bar);
+    }
+
     fn steps_per_epoch(&self, n: usize) -> usize {
         let b = self.cfg.batch_size;
         if self.cfg.drop_last {
@@ -392,7 +401,11 @@ impl<C: ModelConfig> Trainer<C> {
             Some(m) => (self.epochs_done + m).min(self.cfg.num_epochs),
             None => self.cfg.num_epochs,
         };
-        let bar = if self.cfg.progress {
+        let bar = if let Some(b) = &self.bar {
+            b.set_length(total_steps);
+            b.set_position(self.opt.step_count());
+            b.clone()
+        } else if self.cfg.progress {
             let b = ProgressBar::new(total_steps);
             b.set_position(self.opt.step_count());
             if let Ok(style) = ProgressStyle::with_template(

@@ -22,7 +22,8 @@ use crate::evaluate::{
     expand_checkpoints, record_policy_gifs, run_sweep, RecordError, RecordedEpisode,
     SweepJobConfig, SweepJobError, VideoSettings,
 };
-use crate::training::{train_policy, TrainJobConfig, TrainJobError, TrainJobReport};
+use crate::training::{train_policies, TrainJobConfig, TrainJobError, TrainJobReport};
+use olx_experts::noise::ExecutionNoise;
 use serde::{Deserialize, Serialize};
 use std::path::{Path, PathBuf};
 use std::time::Instant;
@@ -37,13 +38,22 @@ pub struct QuickstartConfig {
     pub task: TaskName,
     /// One policy per expert, named after it (default `["markovian", "non_markovian"]`).
     pub experts: Vec<ExpertName>,
-    /// Demos per expert (default 100).
+    /// Demos per expert (default 300, as the paper's Push-T expert comparison).
     pub demos: usize,
     /// First demo seed (default 0; the sweep's seeds start at `sweep.seed_base`).
     pub demo_seed_base: u64,
+    /// Executed-action noise of the demos, the clean expert actions recorded (see
+    /// `olx_experts::noise`); default `None`, noise-free demos as in the paper's first
+    /// experiment (1 cm of noise was measured not to help here, see the README).
+    pub noise: Option<ExecutionNoise>,
     /// Training of every policy (`task`, `dataset` and `out` are set per expert).
     pub train: TrainJobConfig,
-    /// Checkpoints evaluated per policy, best validation first (default 2).
+    /// Policies trained at once, each on its own thread with an equal share of the cores
+    /// (default `None`: one per core, at most one per expert). Small networks train about
+    /// twice as fast per core this way as one run spread over all cores (see BENCHMARKS.md).
+    /// A program that calls [`run_quickstart`] should call [`crate::cli::init_threads`] first.
+    pub train_jobs: Option<usize>,
+    /// Checkpoints evaluated per policy, best validation first (default 1).
     pub max_checkpoints: usize,
     /// The sweep (`policies` is filled in).
     pub sweep: SweepConfig,
@@ -54,27 +64,30 @@ pub struct QuickstartConfig {
 }
 
 impl Default for QuickstartConfig {
-    /// Sized for a 2-core laptop (about 25 minutes in release): 100 demos per expert, a FiLM
-    /// U-Net `[32, 64, 128]` trained 2500 steps of batch 32, checkpoints every 4 epochs (top
-    /// 2 evaluated), 50 episodes per `T_exec` on 50 parallel environments.
+    /// Sized for a 2-core laptop: 300 noise-free demos per expert, a FiLM U-Net `[32, 64, 128]` trained 10 000 steps of batch 32 at lr
+    /// 1e-3 (both policies at once), checkpoints every 2 epochs, the best one swept over all
+    /// ten `T_exec` × 50 episodes on 50 parallel environments.
     fn default() -> Self {
         let mut train = TrainJobConfig {
-            steps: Some(2500),
+            steps: Some(10_000),
             ..TrainJobConfig::default()
         };
         train.net.down_dims = vec![32, 64, 128];
         train.net.diffusion_step_embed_dim = 32;
+        train.train.optimizer.lr = 1e-3;
         train.train.top_k = 2;
-        train.train.val_every = 4;
-        train.train.checkpoint_every = 4;
+        train.train.val_every = 2;
+        train.train.checkpoint_every = 2;
         Self {
             out: PathBuf::from("results/quickstart"),
             task: TaskName::PushTM,
             experts: crate::catalog::EXPERTS.to_vec(),
-            demos: 100,
+            demos: 300,
             demo_seed_base: 0,
+            noise: None,
             train,
-            max_checkpoints: 2,
+            train_jobs: None,
+            max_checkpoints: 1,
             sweep: SweepConfig {
                 episodes: 50,
                 n_envs: 50,
@@ -89,7 +102,8 @@ impl Default for QuickstartConfig {
 /// What one stage took.
 #[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
 pub struct StageTime {
-    /// `"demos <expert>"`, `"train <expert>"` or `"sweep"`.
+    /// `"demos <expert>"`, `"train"` (all policies; each run's own time is in its report), `"sweep"`
+    /// or `"videos"`.
     pub stage: String,
     /// Wall-clock seconds.
     pub seconds: f64,
@@ -177,6 +191,36 @@ fn io_err(path: &Path) -> impl FnOnce(std::io::Error) -> QuickstartError + '_ {
     }
 }
 
+/// Trains one policy per expert on its demos, `cfg.train_jobs` at a time.
+fn train_all(
+    cfg: &QuickstartConfig,
+    demos: &[DemosReport],
+) -> Result<Vec<TrainJobReport>, QuickstartError> {
+    let mut jobs = Vec::new();
+    for (&expert, d) in cfg.experts.iter().zip(demos) {
+        let run = cfg.out.join("runs").join(expert.as_str());
+        if run.exists() {
+            let prev = cfg.out.join("runs").join(format!("{expert}.previous"));
+            if prev.exists() {
+                std::fs::remove_dir_all(&prev).map_err(io_err(&prev))?;
+            }
+            std::fs::rename(&run, &prev).map_err(io_err(&run))?;
+        }
+        let tc = TrainJobConfig {
+            task: cfg.task,
+            dataset: d.path.clone(),
+            out: run,
+            ..cfg.train.clone()
+        };
+        jobs.push((expert.as_str().to_string(), tc));
+    }
+    train_policies(&jobs, cfg.train_jobs)
+        .into_iter()
+        .zip(&cfg.experts)
+        .map(|(r, &expert)| r.map_err(|source| QuickstartError::Train { expert, source }))
+        .collect()
+}
+
 /// Runs the quick start (see the module docs), printing one line per stage to stderr.
 /// Errors name the stage and expert that failed.
 pub fn run_quickstart(cfg: &QuickstartConfig) -> Result<QuickstartReport, QuickstartError> {
@@ -203,6 +247,7 @@ pub fn run_quickstart(cfg: &QuickstartConfig) -> Result<QuickstartReport, Quicks
             seed_base: cfg.demo_seed_base,
             out: cfg.out.join("demos").join(format!("{expert}.zarr")),
             if_exists: IfExists::Reuse,
+            noise: cfg.noise.clone(),
             ..DemosConfig::default()
         };
         let r = match generate_demos(&dc) {
@@ -227,34 +272,19 @@ pub fn run_quickstart(cfg: &QuickstartConfig) -> Result<QuickstartReport, Quicks
         timed(format!("demos {expert}"), t);
         demos.push(r);
     }
-    let mut training = Vec::new();
-    for (&expert, d) in cfg.experts.iter().zip(&demos) {
-        let t = Instant::now();
-        let run = cfg.out.join("runs").join(expert.as_str());
-        if run.exists() {
-            let prev = cfg.out.join("runs").join(format!("{expert}.previous"));
-            if prev.exists() {
-                std::fs::remove_dir_all(&prev).map_err(io_err(&prev))?;
-            }
-            std::fs::rename(&run, &prev).map_err(io_err(&run))?;
-        }
-        let tc = TrainJobConfig {
-            task: cfg.task,
-            dataset: d.path.clone(),
-            out: run,
-            ..cfg.train.clone()
-        };
-        let r = train_policy(&tc).map_err(|source| QuickstartError::Train { expert, source })?;
+    let t = Instant::now();
+    let training = train_all(cfg, &demos)?;
+    for (&expert, r) in cfg.experts.iter().zip(&training) {
         eprintln!(
-            "[quickstart] trained on `{expert}`: {} steps, final loss {:.4}, best val DDIM MSE {}",
+            "[quickstart] trained on `{expert}`: {} steps in {:.1} s, final loss {:.4}, best val DDIM MSE {}",
             r.steps,
+            r.elapsed_s,
             r.final_loss,
             r.best_val_mse
                 .map_or_else(|| "n/a".to_string(), |v| format!("{v:.5}"))
         );
-        timed(format!("train {expert}"), t);
-        training.push(r);
     }
+    timed("train".into(), t);
     let t = Instant::now();
     let mut sweep = cfg.sweep.clone();
     sweep.policies = cfg

@@ -1,11 +1,13 @@
 //! olx-core: the layer every other olx crate stands on.
 //!
 //! - [`mj`]: the safe MuJoCo 2.2.2 wrapper (`Model`, `Data`, typed ids, Jacobians, state).
+//! - [`control`]: OSC and differential IK as Clarabel QPs, the gripper PID.
 //! - `render` (feature `render`): offscreen RGB and depth rendering.
 //! - [`dataset`]: episode stores in the diffusion_policy Zarr layout, samplers, normalizers.
 //! - [`env`]: the environment API (specs, observations, steps, snapshots) every scene implements.
 //! - [`stats`]: success rates with Wilson confidence intervals.
 
+pub mod control;
 pub mod dataset;
 pub mod env;
 pub mod fsio;

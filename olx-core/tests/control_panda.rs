@@ -295,6 +295,48 @@ fn qp_respects_torque_and_joint_limits_under_large_error() {
 }
 
 #[test]
+fn joint_limit_rows_are_relaxed_when_the_torques_cannot_brake_in_time() {
+    let model = panda();
+    let arm = Arm::panda(&model).unwrap();
+    let lim = *arm.limits();
+    let cfg = tight();
+    let osc = Osc::new(cfg.clone(), lim, HOME).unwrap();
+    // Joint 1 inside its margin and rushing toward its limit at its speed limit: stopping
+    // within the horizon would need more torque than joint 1 has.
+    let mut data = home(&model);
+    let mut qpos = data.qpos().to_vec();
+    qpos[0] = lim.q_max[0] - 0.005;
+    data.set_qpos(&qpos).unwrap();
+    let mut qvel = vec![0.0; 9];
+    qvel[0] = lim.qd_max[0];
+    data.set_qvel(&qvel).unwrap();
+    data.forward().unwrap();
+    let state = arm.state(&data).unwrap();
+    let bounds = osc.accel_bounds(&state);
+    // The bound asks for far more deceleration than the motor gives: M00 · bound is beyond
+    // twice -87 N·m.
+    let needed = state.mass[(0, 0)] * bounds.upper[0];
+    assert!(needed < 2.0 * lim.tau_min[0], "needs only {needed} N·m");
+    let cmd = osc.compute(&state, &OscTarget::hold(state.pose)).unwrap();
+    assert!(
+        matches!(
+            cmd.path,
+            OscPath::Qp {
+                joint_limits_relaxed: true,
+                ..
+            }
+        ),
+        "{:?}",
+        cmd.path
+    );
+    for i in 0..7 {
+        assert!(cmd.tau[i] <= lim.tau_max[i] && cmd.tau[i] >= lim.tau_min[i]);
+    }
+    // Still braking as hard as it can.
+    assert!(cmd.tau[0] < 0.5 * lim.tau_min[0], "tau[0] = {}", cmd.tau[0]);
+}
+
+#[test]
 fn large_error_simulation_stays_within_torque_and_joint_limits() {
     let model = panda();
     let arm = Arm::panda(&model).unwrap();
@@ -339,14 +381,28 @@ fn osc_reaches_a_target_10_cm_away() {
     let target = OscTarget::hold(start.offset([0.06, 0.0, -0.08], [0.0; 3]).unwrap());
     let initial = pose_error(&start, &target.pose).unwrap();
     assert!((initial.fixed_rows::<3>(0).norm() - 0.1).abs() < 1e-12);
-    for _ in 0..1500 {
-        osc_step(&mut data, &arm, &osc, &target);
+    let mut qp_steps = 0;
+    let mut settled_at = None;
+    for i in 0..1500 {
+        let cmd = osc_step(&mut data, &arm, &osc, &target);
+        qp_steps += usize::from(cmd.path != OscPath::ClosedForm);
+        let e = pose_error(&arm.state(&data).unwrap().pose, &target.pose).unwrap();
+        match (e.fixed_rows::<3>(0).norm() < 0.005, settled_at) {
+            (true, None) => settled_at = Some(i),
+            (false, Some(_)) => settled_at = None,
+            _ => {}
+        }
     }
+    eprintln!(
+        "reach: within 5 mm for good after {:?} s, QP on {qp_steps} of 1500 steps",
+        settled_at.map(|i| i as f64 * model.timestep())
+    );
     data.forward().unwrap();
     let e = pose_error(&arm.state(&data).unwrap().pose, &target.pose).unwrap();
     let (pos_err, rot_err) = (e.fixed_rows::<3>(0).norm(), e.fixed_rows::<3>(3).norm());
     assert!(pos_err < 0.005, "position error {pos_err} m after 3 s");
     assert!(rot_err < 0.02, "orientation error {rot_err} rad after 3 s");
+    eprintln!("reach: final errors {pos_err:.2e} m, {rot_err:.2e} rad");
     assert!(data.warnings().is_empty(), "{:?}", data.warnings());
 }
 

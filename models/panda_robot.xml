@@ -92,9 +92,10 @@
                       <inertial pos="-0.01 0 0.03" mass="0.73" diaginertia="0.001 0.0025 0.0017"/>
                       <geom name="hand_c" type="box" pos="0 0 0.03" size="0.025 0.1 0.03"/>
                       <site name="tcp" pos="0 0 0.1034" size="0.005" rgba="1 0 0 1" group="4"/>
-                      <!-- Looks from the hand's +x side along its +z (down at home) at the
-                           fingertips, image up = away from the hand. -->
-                      <camera name="wrist" pos="0.07 0 0" xyaxes="0 1 0 0.864 0 0.504" fovy="70"/>
+                      <!-- 6 cm off the hand's +x side, looking along its +z (down at home)
+                           at a point 6 cm beyond the fingertips, so the fingers sit in the lower
+                           middle of the image; image right = hand +y. -->
+                      <camera name="wrist" pos="0.06 0 0.04" xyaxes="0 1 0 0.894 0 0.447" fovy="60"/>
                       <body name="left_finger" pos="0 0 0.0584" childclass="panda_finger">
                         <inertial pos="0 0 0" mass="0.015" diaginertia="2.375e-6 2.375e-6 7.5e-7"/>
                         <joint name="finger_joint1"/>

@@ -6,15 +6,18 @@
 //! - [`pusht::NonMarkovianPushExpert`]: that planner plus injected hidden state (latent plan,
 //!   sticky transitions, latent-count alignment maneuvers, idle pauses), each switchable in
 //!   [`pusht::NonMarkovianConfig`].
+//! - [`gear::MarkovianGearExpert`]: IsaacLab's scripted GearInsertion state machine, recomputed
+//!   from the newest observation (optional per-step target and action noise).
 //! - [`rollout::run_episode`]: one seeded expert episode in an [`olx_core::env::Env`].
 //! - [`demos::generate`]: seeded demos across threads (rayon), successful episodes only.
 //!
-//! Still to come: the Markovian FSM experts of the Panda scenes, their non-Markovian variants
+//! Still to come: the Markovian FSM experts of the other Panda scenes, their non-Markovian variants
 //! (the same injections plus a sequential stored FSM state), Kitchen's chained subtask
 //! experts, HG-DAgger corrections, exploratory noise injection.
 
 pub mod demos;
 pub mod expert;
+pub mod gear;
 pub mod pusht;
 pub mod rollout;
 

@@ -188,12 +188,14 @@ impl GearConfig {
             ));
         }
         let [lo, hi] = self.workspace;
-        if (0..3).any(|k| !(lo[k] <= hi[k]) || !lo[k].is_finite() || !hi[k].is_finite()) {
+        if (0..3).any(|k| lo[k] > hi[k] || !lo[k].is_finite() || !hi[k].is_finite()) {
             return bad(format!("workspace {lo:?}..{hi:?} is not a box"));
         }
-        if !(self.grip_force > 0.0 && self.grip_force.is_finite())
-            || !(self.grip_damping >= 0.0 && self.grip_damping.is_finite())
-        {
+        let grip_ok = self.grip_force > 0.0
+            && self.grip_force.is_finite()
+            && self.grip_damping >= 0.0
+            && self.grip_damping.is_finite();
+        if !grip_ok {
             return bad(format!(
                 "grip_force {} must be positive and grip_damping {} >= 0",
                 self.grip_force, self.grip_damping
@@ -201,7 +203,8 @@ impl GearConfig {
         }
         let r = &self.reset;
         for (name, [a, b]) in [("x", r.x), ("y", r.y), ("yaw", r.yaw)] {
-            if !(a <= b) || !a.is_finite() || !b.is_finite() {
+            // Finite bounds first, so the order test sees no NaN.
+            if !a.is_finite() || !b.is_finite() || a > b {
                 return bad(format!("reset range {name} = [{a}, {b}] is not a range"));
             }
         }

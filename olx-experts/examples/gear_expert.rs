@@ -1,0 +1,106 @@
+//! Success rate of the Markovian GearInsertion expert over seeded resets.
+//!
+//! `cargo run --release -p olx-experts --example gear_expert -- [episodes] [first_seed] [--noise]`
+//! (default 200 resets from seed 0, the clean expert). Prints the success rate with its 95%
+//! Wilson interval, the mean episode length (30 Hz control steps), and for each failed episode
+//! its seed, length, failure reason and the expert's phase at the end. `--noise` switches on
+//! IsaacLab's per-step target and action noise ([`GearNoise::default`]). With
+//! `GEAR_TRACE=<seed>` it instead prints that episode step by step (phase, tool, bore, shaft).
+
+use olx_core::env::Env;
+use olx_core::stats::SuccessRate;
+use olx_experts::gear::{GearExpertConfig, GearNoise, GearView, MarkovianGearExpert};
+use olx_experts::rollout::run_episode;
+use olx_experts::Expert;
+use olx_tasks::gear::GearInsertion;
+
+fn trace(seed: u64, expert: &mut MarkovianGearExpert) -> Result<(), Box<dyn std::error::Error>> {
+    let mut env = GearInsertion::new()?;
+    expert.reset(seed);
+    let mut obs = env.reset(seed)?;
+    loop {
+        let v = GearView::of(&obs).ok_or("unreadable observation")?;
+        let t = expert.target(&v);
+        let a = expert.act(std::slice::from_ref(&obs));
+        let s = env.step(&a)?;
+        println!(
+            "{:3} {:?} tool [{:.4} {:.4} {:.4}] w {:.4} gear z {:.4} bore [{:.4} {:.4} {:.4}] off {:.4} a [{:.3} {:.3} {:.3} | {:.3} {:.3} {:.3} | {}]",
+            env.steps(),
+            t.phase,
+            v.tool.pos[0],
+            v.tool.pos[1],
+            v.tool.pos[2],
+            v.width,
+            v.gear.0[2],
+            v.bore[0],
+            v.bore[1],
+            v.bore[2],
+            v.misalignment(),
+            a[0], a[1], a[2], a[3], a[4], a[5], a[6]
+        );
+        if std::env::var("GEAR_CONTACTS").is_ok() && v.tool.pos[2] < 0.06 {
+            let m = env.data().model().clone();
+            for c in env.data().contacts() {
+                let (g1, g2) = (
+                    m.name_of(c.geom1).unwrap_or("?"),
+                    m.name_of(c.geom2).unwrap_or("?"),
+                );
+                if !g2.starts_with("foot") {
+                    println!("    {g1} {g2} dist {:.5} pos {:.4?}", c.dist, c.pos);
+                }
+            }
+        }
+        obs = s.obs;
+        if s.done {
+            println!("done: success {} failure {:?}", s.success, s.failure);
+            return Ok(());
+        }
+    }
+}
+
+fn main() -> Result<(), Box<dyn std::error::Error>> {
+    let args: Vec<String> = std::env::args().skip(1).collect();
+    let noise = args.iter().any(|a| a == "--noise");
+    let nums: Vec<&String> = args.iter().filter(|a| !a.starts_with("--")).collect();
+    let n: u64 = match nums.first() {
+        Some(s) => s.parse().map_err(|e| format!("episodes {s:?}: {e}"))?,
+        None => 200,
+    };
+    let first: u64 = match nums.get(1) {
+        Some(s) => s.parse().map_err(|e| format!("first seed {s:?}: {e}"))?,
+        None => 0,
+    };
+    let cfg = GearExpertConfig {
+        noise: noise.then(GearNoise::default),
+        ..GearExpertConfig::default()
+    };
+    let mut expert = MarkovianGearExpert::with_config(cfg);
+    if let Ok(seed) = std::env::var("GEAR_TRACE") {
+        return trace(seed.parse()?, &mut expert);
+    }
+    let mut env = GearInsertion::new()?;
+    let started = std::time::Instant::now();
+    let (mut outcomes, mut steps) = (Vec::new(), 0usize);
+    for seed in first..first + n {
+        let ep = run_episode(&mut env, &mut expert, seed)?;
+        steps += ep.outcome.steps;
+        if !ep.outcome.success {
+            let last = ep.observations.last().and_then(GearView::of);
+            println!(
+                "seed {seed}: failed after {} steps ({:?}), last phase {:?}",
+                ep.outcome.steps,
+                ep.outcome.failure,
+                last.map(|v| expert.phase(&v))
+            );
+        }
+        outcomes.push(ep.outcome.success);
+    }
+    let rate = SuccessRate::from_outcomes(outcomes);
+    println!(
+        "GearInsertion Markovian expert{}: success {rate}; mean episode length {:.1} steps; {:.1} s wall",
+        if noise { " (with noise)" } else { "" },
+        steps as f64 / n.max(1) as f64,
+        started.elapsed().as_secs_f64()
+    );
+    Ok(())
+}

@@ -53,6 +53,7 @@ fn trace(seed: u64, expert: &mut MarkovianGearExpert) -> Result<(), Box<dyn std:
         obs = s.obs;
         if s.done {
             println!("done: success {} failure {:?}", s.success, s.failure);
+            println!("final arm joints {:.4?}", &env.data().qpos()[..7]);
             return Ok(());
         }
     }

@@ -2,8 +2,9 @@
 //! task's constants), the robot holding its ready pose, seeded resets within the ranges, the
 //! success test on gears placed by hand, bad actions, snapshots and configs.
 
+use olx_core::control::Arm;
 use olx_core::env::{Env, EnvError};
-use olx_core::mj::Model;
+use olx_core::mj::{Data, Model};
 use olx_tasks::gear::task::{
     base_quaternion, bore_position, shaft_position, GearTask, BASE_POS, GEAR_REST_Z,
     LARGE_GEAR_RADIUS,
@@ -140,11 +141,28 @@ fn success_for_a_gear_placed_on_its_shaft_and_not_off_it() {
     assert!(env.is_success().unwrap());
     let s = env.step(&still(true)).unwrap();
     assert!(s.success && s.done, "a seated gear must succeed: {s:?}");
-    // Resting on the shaft is stable: a second placement stays seated for half a second.
-    env.reset_with_gear(BASE_POS, base_quaternion()).unwrap();
-    for _ in 0..15 {
-        env.step(&still(true)).ok();
+    // A seated gear stays seated: one second of physics (arm held by gravity compensation).
+    let model = load_model().unwrap();
+    let arm = Arm::panda(&model).unwrap();
+    let mut data = Data::new(&model).unwrap();
+    data.reset_keyframe("ready").unwrap();
+    let [w, x, y, z] = base_quaternion();
+    let gear = model.joint("large_gear").unwrap();
+    data.set_joint_qpos(gear, &[BASE_POS[0], BASE_POS[1], BASE_POS[2], w, x, y, z])
+        .unwrap();
+    for _ in 0..480 {
+        data.step1().unwrap();
+        let bias: [f64; 7] = arm.state(&data).unwrap().bias.into();
+        arm.apply(&mut data, &bias).unwrap();
+        data.step2().unwrap();
     }
+    let q = data.joint_qpos(gear).unwrap().to_vec();
+    assert!(
+        env.task()
+            .success([q[0], q[1], q[2]], [q[3], q[4], q[5], q[6]]),
+        "the seated gear moved to {q:?}"
+    );
+    assert!(data.warnings().is_empty(), "{:?}", data.warnings());
     // 2 cm above the seat, on the shaft (held there at rest for the test): not seated.
     let above = [BASE_POS[0], BASE_POS[1], 0.02];
     env.reset_with_gear(above, base_quaternion()).unwrap();

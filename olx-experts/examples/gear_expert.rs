@@ -4,7 +4,9 @@
 //! (default 200 resets from seed 0, the clean expert). Prints the success rate with its 95%
 //! Wilson interval, the mean episode length (30 Hz control steps), and for each failed episode
 //! its seed, length, failure reason and the expert's phase at the end. `--noise` switches on
-//! IsaacLab's per-step target and action noise ([`GearNoise::default`]). With
+//! IsaacLab's per-step target and action noise ([`GearNoise::default`]);
+//! `GEAR_NOISE_PRECISION=<factor>` overrides its scale in the alignment phases (1 = IsaacLab's
+//! noise everywhere). With
 //! `GEAR_TRACE=<seed>` it instead prints that episode step by step (phase, tool, bore, shaft).
 
 use olx_core::env::Env;
@@ -72,7 +74,16 @@ fn main() -> Result<(), Box<dyn std::error::Error>> {
         None => 0,
     };
     let cfg = GearExpertConfig {
-        noise: noise.then(GearNoise::default),
+        noise: noise.then(|| {
+            let mut n = GearNoise::default();
+            if let Some(v) = std::env::var("GEAR_NOISE_PRECISION")
+                .ok()
+                .and_then(|v| v.parse().ok())
+            {
+                n.precision_scale = v;
+            }
+            n
+        }),
         ..GearExpertConfig::default()
     };
     let mut expert = MarkovianGearExpert::with_config(cfg);

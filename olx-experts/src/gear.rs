@@ -42,7 +42,9 @@
 //!
 //! **Noise** ([`GearExpertConfig::noise`], off by default): IsaacLab's per-step target noise
 //! (N(0, 6 mm) xy, N(0, 5 mm) z, N(0, 0.025 rad) per rotation axis) and action noise
-//! (N(0, 2.5 mm), N(0, 0.02 rad)), drawn from the expert's own stream of the episode seed. Off,
+//! (N(0, 2.5 mm), N(0, 0.02 rad)), drawn from the expert's own stream of the episode seed, and
+//! by default scaled by 0.25 while carrying the gear over the shaft and inserting it
+//! ([`GearNoise::precision_scale`]; at full scale the 2 mm alignment is rarely held). Off,
 //! the expert is a deterministic function of the newest observation (Markovian, tested by
 //! re-creating it mid-episode); on, its demos are still reproducible per seed and the noise is
 //! part of the recorded action, as in IsaacLab's data. Off by default because the clean expert
@@ -98,6 +100,12 @@ pub struct GearNoise {
     pub action_pos: f64,
     /// Noise added to the rotation part of the action (action units).
     pub action_rot: f64,
+    /// Factor on all of the above while carrying the gear over its shaft and lowering it
+    /// (`MoveToPegXy`, `Insert`); default 0.25. IsaacLab's expert uses 1 (the same noise
+    /// everywhere); here that keeps the bore from ever holding the 2 mm alignment (24.5% success
+    /// over 200 seeds, against 99% at 0.25), so the default spares the alignment, as
+    /// FurnitureBench's expert spares its insertion states.
+    pub precision_scale: f64,
 }
 
 impl Default for GearNoise {
@@ -108,6 +116,7 @@ impl Default for GearNoise {
             target_rot: 0.025,
             action_pos: 0.0025,
             action_rot: 0.02,
+            precision_scale: 0.25,
         }
     }
 }
@@ -408,7 +417,12 @@ impl MarkovianGearExpert {
         let (Some(noise), Some(rng)) = (self.cfg.noise.clone(), self.rng.as_mut()) else {
             return self.action_toward(&v.tool, &target);
         };
-        let mut gauss = |sd: f64| sd * standard_normal(rng);
+        let scale = match target.phase {
+            GearPhase::MoveToPegXy | GearPhase::Insert => noise.precision_scale,
+            _ => 1.0,
+        };
+        // Every draw is made in every phase, so the stream stays aligned across phases.
+        let mut gauss = |sd: f64| scale * sd * standard_normal(rng);
         let dp = [
             gauss(noise.target_xy),
             gauss(noise.target_xy),

@@ -9,7 +9,7 @@ use olx_tasks::gear::task::{
     base_quaternion, bore_position, shaft_position, GearTask, BASE_POS, GEAR_REST_Z,
     LARGE_GEAR_RADIUS,
 };
-use olx_tasks::gear::{load_model, GearConfig, GearInsertion, GearStart, READY_POSE};
+use olx_tasks::gear::{load_model, GearConfig, GearInsertion, GearStart, ResetRanges, READY_POSE};
 use std::f64::consts::PI;
 use std::sync::Arc;
 
@@ -121,6 +121,7 @@ fn reset_is_seeded_and_within_the_ranges() {
             yaw,
         };
         assert!(GearTask::distance_to_plate(&start) >= LARGE_GEAR_RADIUS + ranges.clearance);
+        assert!(env.task().admissible(&start));
         assert!(!env.is_success().unwrap());
         first.push(g[..2].to_vec());
     }
@@ -256,6 +257,14 @@ fn invalid_configs_are_rejected() {
         },
         GearConfig {
             workspace: [[0.5, 0.0, 0.0], [0.4, 1.0, 1.0]],
+            ..GearConfig::default()
+        },
+        GearConfig {
+            reset: ResetRanges {
+                x: [0.5, 0.5],
+                y: [-0.02, 0.0],
+                ..ResetRanges::default()
+            },
             ..GearConfig::default()
         },
     ] {

@@ -273,7 +273,8 @@ impl GearInsertion {
     /// `max_steps`, a non-positive `action_scale`, a workspace or reset range with
     /// `low > high`, an invalid OSC or gripper config (the controller's message), and image
     /// observations that cannot be served (see [`CameraRig::new`]), a non-positive grip force
-    /// or a negative grip damping.
+    /// or a negative grip damping, and reset ranges whose draws all put the gear on the base
+    /// plate (see [`GearTask::sample_start`]).
     pub fn with_model(config: GearConfig, model: Arc<Model>) -> Result<Self, EnvError> {
         config.validate()?;
         let control = |e: ControlError| match e {
@@ -326,8 +327,11 @@ impl GearInsertion {
             spec.observation.extend(rig.specs());
         }
         let data = Data::new(&model)?;
+        let task = GearTask::new(config.reset.clone());
+        // Reset ranges that (almost) never admit a start fail here, not at the first reset.
+        task.sample_start(0)?;
         Ok(Self {
-            task: GearTask::new(config.reset.clone()),
+            task,
             config,
             spec,
             data,
@@ -512,7 +516,7 @@ impl Env for GearInsertion {
     }
 
     fn reset(&mut self, seed: u64) -> Result<Observation, EnvError> {
-        let start = self.task.sample_start(seed);
+        let start = self.task.sample_start(seed)?;
         self.reset_to(start)
     }
 

@@ -10,6 +10,7 @@
 //! root at z = [`GEAR_REST_Z`].
 
 use olx_core::control::nalgebra::{UnitQuaternion, Vector3};
+use olx_core::env::EnvError;
 use rand::{RngExt, SeedableRng};
 use rand_chacha::ChaCha8Rng;
 use serde::{Deserialize, Serialize};
@@ -35,6 +36,9 @@ pub const LARGE_GEAR_TEETH: u32 = 60;
 pub const BASE_HALF_EXTENTS: [f64; 2] = [0.09, 0.045];
 /// Radius (m) of the large gear's footprint around its bore (the corners of its disc).
 pub const LARGE_GEAR_RADIUS: f64 = 0.0423;
+
+/// Rejection-sampling budget of [`GearTask::sample_start`].
+const MAX_DRAWS: usize = 100_000;
 
 /// IsaacLab's `gear_on_shaft` thresholds (m).
 const SUCCESS_XY: f64 = 0.005;
@@ -164,10 +168,18 @@ impl GearTask {
         ox.hypot(oy)
     }
 
+    /// Whether a start keeps the gear's footprint `clearance` away from the base plate.
+    pub fn admissible(&self, start: &GearStart) -> bool {
+        Self::distance_to_plate(start) >= LARGE_GEAR_RADIUS + self.ranges.clearance
+    }
+
     /// Samples the gear's start from `seed` (ChaCha8, stream 0): root x, y and yaw uniform in
-    /// the ranges, drawn again while the gear's footprint comes within `clearance` of the base
-    /// plate. Never loops forever for the default ranges (most of them are far from the plate).
-    pub fn sample_start(&self, seed: u64) -> GearStart {
+    /// the ranges, drawn again while the start is not [admissible](Self::admissible).
+    ///
+    /// Errors with [`EnvError::InvalidSpec`] when 100 000 draws in a row are all too close to
+    /// the plate (ranges that lie, or nearly lie, within its footprint); the default ranges
+    /// reject about one draw in ten.
+    pub fn sample_start(&self, seed: u64) -> Result<GearStart, EnvError> {
         let mut rng = ChaCha8Rng::seed_from_u64(seed);
         let r = &self.ranges;
         let draw = |rng: &mut ChaCha8Rng, [lo, hi]: [f64; 2]| {
@@ -177,16 +189,24 @@ impl GearTask {
                 lo
             }
         };
-        loop {
+        for _ in 0..MAX_DRAWS {
             let start = GearStart {
                 x: draw(&mut rng, r.x),
                 y: draw(&mut rng, r.y),
                 yaw: draw(&mut rng, r.yaw),
             };
-            if Self::distance_to_plate(&start) >= LARGE_GEAR_RADIUS + r.clearance {
-                return start;
+            if self.admissible(&start) {
+                return Ok(start);
             }
         }
+        Err(EnvError::InvalidSpec {
+            name: "ResetRanges".into(),
+            reason: format!(
+                "{MAX_DRAWS} draws from x {:?}, y {:?}, yaw {:?} all put the gear within {} m \
+                 of the base plate",
+                r.x, r.y, r.yaw, r.clearance
+            ),
+        })
     }
 
     /// The success test on a gear root pose (m, w-x-y-z quaternion, world): [`gear_on_shaft`]
@@ -204,6 +224,22 @@ mod tests {
     fn shaft_lies_along_world_minus_y_of_the_base() {
         let s = GearTask::new(ResetRanges::default()).shaft();
         assert!((s[0] - 0.5).abs() < 1e-12 && (s[1] + 0.045375).abs() < 1e-12 && s[2] == 0.0);
+    }
+
+    #[test]
+    fn ranges_inside_the_plate_are_an_error_not_a_hang() {
+        let task = GearTask::new(ResetRanges {
+            x: [0.5, 0.5],
+            y: [0.0, 0.0],
+            ..ResetRanges::default()
+        });
+        assert!(matches!(
+            task.sample_start(0),
+            Err(EnvError::InvalidSpec { .. })
+        ));
+        let ok = GearTask::new(ResetRanges::default());
+        let start = ok.sample_start(0).unwrap();
+        assert!(ok.admissible(&start));
     }
 
     #[test]

@@ -2,10 +2,11 @@
 //! its shaft (IsaacLab's gear-assembly task, `models/gear_insertion.xml`).
 //!
 //! Timing: the policy runs at 30 Hz; each control step runs [`GearConfig::substeps`] = 16
-//! physics steps of 1/480 s. (IsaacLab steps PhysX at 1/120 s with decimation 4. MuJoCo's soft
-//! contacts need finer steps for a 1 mm bore clearance, and the controllers of `olx_core` were
-//! tuned at 2 ms: the gripper PID's and the finger equality's time constants are under 2·(1/120)
-//! s. 1/480 s keeps an integer decimation to exactly 30 Hz.)
+//! physics steps of 1/480 s. (IsaacLab steps PhysX at 1/120 s with decimation 4. Here the OSC
+//! of `olx_core` was tuned at 2 ms, the finger equality's time constant (5 ms) is under
+//! 2·(1/120) s, and the explicit viscous term of the gripper drive is stable only for steps
+//! under about 3 ms; MuJoCo's soft contacts also hold the 1 mm bore clearance better with fine
+//! steps. 1/480 s keeps an integer decimation to exactly 30 Hz.)
 //!
 //! Action (7-D, each component clipped to [−1, 1]): `[dx, dy, dz, rx, ry, rz, g]`. The first
 //! six, times [`GearConfig::action_scale`] (IsaacLab's `scale = 0.5`), displace the end

@@ -1,7 +1,10 @@
-//! Success rate of the Markovian GearInsertion expert over seeded resets.
+//! Success rate of the GearInsertion experts over seeded resets.
 //!
-//! `cargo run --release -p olx-experts --example gear_expert -- [episodes] [first_seed] [--noise]`
-//! (default 200 resets from seed 0, the clean expert). Prints the success rate with its 95%
+//! `cargo run --release -p olx-experts --example gear_expert -- [episodes] [first_seed] [--noise] [--non-markovian]`
+//! (default 200 resets from seed 0, the clean Markovian expert). `--non-markovian` runs
+//! [`NonMarkovianGearExpert`] with every injection on ([`NonMarkovianGearConfig::default`];
+//! `GEAR_NM_CONFIG=<json>` overrides it, e.g. `{"pauses": {"enabled": false}}`) and reports
+//! the stored phase at the end of a failed episode. Prints the success rate with its 95%
 //! Wilson interval, the mean episode length (30 Hz control steps), and for each failed episode
 //! its seed, length, failure reason and the expert's phase at the end. `--noise` switches on
 //! IsaacLab's per-step target and action noise ([`GearNoise::default`]);
@@ -11,7 +14,10 @@
 
 use olx_core::env::Env;
 use olx_core::stats::SuccessRate;
-use olx_experts::gear::{GearExpertConfig, GearNoise, GearView, MarkovianGearExpert};
+use olx_experts::gear::{
+    GearExpertConfig, GearNoise, GearView, MarkovianGearExpert, NonMarkovianGearConfig,
+    NonMarkovianGearExpert,
+};
 use olx_experts::rollout::run_episode;
 use olx_experts::Expert;
 use olx_tasks::gear::GearInsertion;
@@ -64,6 +70,7 @@ fn trace(seed: u64, expert: &mut MarkovianGearExpert) -> Result<(), Box<dyn std:
 fn main() -> Result<(), Box<dyn std::error::Error>> {
     let args: Vec<String> = std::env::args().skip(1).collect();
     let noise = args.iter().any(|a| a == "--noise");
+    let non_markovian = args.iter().any(|a| a == "--non-markovian");
     let nums: Vec<&String> = args.iter().filter(|a| !a.starts_with("--")).collect();
     let n: u64 = match nums.first() {
         Some(s) => s.parse().map_err(|e| format!("episodes {s:?}: {e}"))?,
@@ -86,33 +93,100 @@ fn main() -> Result<(), Box<dyn std::error::Error>> {
         }),
         ..GearExpertConfig::default()
     };
+    if non_markovian {
+        let nm: NonMarkovianGearConfig = match std::env::var("GEAR_NM_CONFIG") {
+            Ok(json) => serde_json::from_str(&json)?,
+            Err(_) => NonMarkovianGearConfig::default(),
+        };
+        let mut expert = NonMarkovianGearExpert::wrap(MarkovianGearExpert::with_config(cfg), nm)?;
+        if let Ok(seed) = std::env::var("GEAR_TRACE") {
+            return trace_nm(seed.parse()?, &mut expert);
+        }
+        return success_rate(n, first, "non-Markovian", &mut expert, |e, _| {
+            format!("{:?}", e.phase())
+        });
+    }
     let mut expert = MarkovianGearExpert::with_config(cfg);
     if let Ok(seed) = std::env::var("GEAR_TRACE") {
         return trace(seed.parse()?, &mut expert);
     }
+    let name = if noise {
+        "Markovian (with noise)"
+    } else {
+        "Markovian"
+    };
+    success_rate(n, first, name, &mut expert, |e, last| {
+        format!("{:?}", last.map(|v| e.phase(&v)))
+    })
+}
+
+/// Prints the success rate of `expert` over seeds `first..first + n`, and for each failure
+/// its seed, length, reason and `phase` of the expert at the end.
+fn success_rate<X: Expert>(
+    n: u64,
+    first: u64,
+    name: &str,
+    expert: &mut X,
+    phase: impl Fn(&X, Option<GearView>) -> String,
+) -> Result<(), Box<dyn std::error::Error>> {
     let mut env = GearInsertion::new()?;
     let started = std::time::Instant::now();
     let (mut outcomes, mut steps) = (Vec::new(), 0usize);
     for seed in first..first + n {
-        let ep = run_episode(&mut env, &mut expert, seed)?;
+        let ep = run_episode(&mut env, expert, seed)?;
         steps += ep.outcome.steps;
         if !ep.outcome.success {
             let last = ep.observations.last().and_then(GearView::of);
             println!(
-                "seed {seed}: failed after {} steps ({:?}), last phase {:?}",
+                "seed {seed}: failed after {} steps ({:?}), last phase {}",
                 ep.outcome.steps,
                 ep.outcome.failure,
-                last.map(|v| expert.phase(&v))
+                phase(expert, last)
             );
         }
         outcomes.push(ep.outcome.success);
     }
     let rate = SuccessRate::from_outcomes(outcomes);
     println!(
-        "GearInsertion Markovian expert{}: success {rate}; mean episode length {:.1} steps; {:.1} s wall",
-        if noise { " (with noise)" } else { "" },
+        "GearInsertion {name} expert: success {rate}; mean episode length {:.1} steps; {:.1} s wall",
         steps as f64 / n.max(1) as f64,
         started.elapsed().as_secs_f64()
     );
     Ok(())
+}
+
+/// Prints one episode of the non-Markovian expert step by step (stored phase, mode, tool,
+/// bore, action).
+fn trace_nm(
+    seed: u64,
+    expert: &mut NonMarkovianGearExpert,
+) -> Result<(), Box<dyn std::error::Error>> {
+    let mut env = GearInsertion::new()?;
+    expert.reset(seed);
+    let mut obs = env.reset(seed)?;
+    loop {
+        let v = GearView::of(&obs).ok_or("unreadable observation")?;
+        let a = expert.act(std::slice::from_ref(&obs));
+        let s = env.step(&a)?;
+        println!(
+            "{:3} {:?} {:?} tool [{:.4} {:.4} {:.4}] w {:.4} bore [{:.4} {:.4} {:.4}] off {:.4} a [{:.3} {:.3} {:.3} | {:.3} {:.3} {:.3} | {}]",
+            env.steps(),
+            expert.phase(),
+            expert.last_mode(),
+            v.tool.pos[0],
+            v.tool.pos[1],
+            v.tool.pos[2],
+            v.width,
+            v.bore[0],
+            v.bore[1],
+            v.bore[2],
+            v.misalignment(),
+            a[0], a[1], a[2], a[3], a[4], a[5], a[6]
+        );
+        obs = s.obs;
+        if s.done {
+            println!("done: success {} failure {:?}", s.success, s.failure);
+            return Ok(());
+        }
+    }
 }

@@ -51,6 +51,10 @@
 //! is the one whose Markovianity the tests can check bit for bit; switch it on for IsaacLab-
 //! like demo diversity.
 
+pub mod non_markovian;
+
+pub use non_markovian::{NonMarkovianGearConfig, NonMarkovianGearExpert};
+
 use crate::expert::{latent_rng, Expert};
 use olx_core::control::nalgebra::Vector3;
 use olx_core::control::{pose_error, Pose};
@@ -248,7 +252,7 @@ pub struct GearTarget {
 }
 
 /// The top-down tool orientation with its x axis at `yaw` (rad): `Rz(yaw)·Rx(π)`.
-fn top_down(yaw: f64) -> [f64; 4] {
+pub(crate) fn top_down(yaw: f64) -> [f64; 4] {
     let (s, c) = (yaw / 2.0).sin_cos();
     [0.0, c, s, 0.0]
 }
@@ -329,8 +333,13 @@ impl MarkovianGearExpert {
 
     /// The clean target of the state machine for this observation.
     pub fn target(&self, v: &GearView) -> GearTarget {
+        self.target_for(self.phase(v), v)
+    }
+
+    /// The clean target of `phase` for this observation (whatever phase the observation
+    /// itself would select; used by the sequential FSM of [`non_markovian`]).
+    pub fn target_for(&self, phase: GearPhase, v: &GearView) -> GearTarget {
         let c = &self.cfg;
-        let phase = self.phase(v);
         let t = v.tool.pos;
         let tool_yaw = yaw_of(v.tool.quat);
         let grasp_z = v.gear.0[2] + c.grasp_above_root;
@@ -466,7 +475,7 @@ impl Default for MarkovianGearExpert {
 }
 
 /// One N(0, 1) draw (Box–Muller on two uniforms).
-fn standard_normal(rng: &mut ChaCha8Rng) -> f64 {
+pub(crate) fn standard_normal(rng: &mut ChaCha8Rng) -> f64 {
     let u1: f64 = rng.random_range(f64::EPSILON..1.0);
     let u2: f64 = rng.random();
     (-2.0 * u1.ln()).sqrt() * (2.0 * PI * u2).cos()

@@ -31,7 +31,10 @@
 //!    zeroes `reach_leg_floor_z`, `pick_leg` and `insert`), so insertion still succeeds: in
 //!    `MoveToPegXy` the expert first flies the bore to the offset hover point (within
 //!    `align_keep` of it, and `z_tol` of its height) and only then to the exact alignment.
-//!    Completion tests use the offset waypoints (FurnitureSim's `_lo()`). *Why:* the offsets
+//!    Completion tests use the offset waypoints (FurnitureSim's `_lo()`). A waypoint phase
+//!    that has not reached its offset waypoint within 150 steps drops the offset (near the edge
+//!    of the arm's reach an offset waypoint can be unreachable; FurnitureSim likewise skips
+//!    its offsets after a stuck event). *Why:* the offsets
 //!    are drawn from the seed, not observed.
 //! 2. **Sticky transitions** ([`GearStickyConfig`]). When a forward transition's condition
 //!    first holds, a latent coin (probability [`GearStickyConfig::probability`]) decides
@@ -64,6 +67,25 @@
 //! per-step noise ([`GearExpertConfig::noise`](super::GearExpertConfig::noise)) is not used:
 //! the actions are the clean actions toward the (offset, maneuvered) targets. Call
 //! [`Expert::act`] exactly once per control step.
+//!
+//! The defaults keep it a good demonstrator: over seeds 0–199 it solves 198 (as the Markovian
+//! expert, which fails the same two seeds, out of the arm's reach), in 303.5 steps on average
+//! against the Markovian 229.1 (time limit 400; `examples/gear_expert.rs --non-markovian`).
+//!
+//! ```
+//! use olx_core::env::Env;
+//! use olx_experts::gear::{NonMarkovianGearConfig, NonMarkovianGearExpert};
+//! use olx_experts::Expert;
+//! use olx_tasks::gear::GearInsertion;
+//!
+//! let mut env = GearInsertion::new()?;
+//! let mut expert = NonMarkovianGearExpert::new(NonMarkovianGearConfig::default())?;
+//! expert.reset(7); // draws this episode's latent plan, delays and schedules
+//! let obs = vec![env.reset(7)?];
+//! let action = expert.act(&obs);
+//! assert!(env.spec().action.contains(&action));
+//! # Ok::<(), Box<dyn std::error::Error>>(())
+//! ```
 
 use super::{standard_normal, GearPhase, GearTarget, GearView, MarkovianGearExpert};
 use crate::expert::{latent_rng, Expert};
@@ -85,6 +107,11 @@ const STREAM_PAUSE: u64 = 0x676e_0004;
 /// expert's bore already drifts up to ~4 mm while descending; the xy correction of the
 /// descent brings it back, so the sequential FSM gives it 2 mm more.
 const INSERT_SLACK: f64 = 0.002;
+
+/// Steps after which a waypoint phase that has not reached its offset waypoint drops the
+/// offset and aims at the clean waypoint (as FurnitureSim's expert skips its offsets after a
+/// stuck event): near the edge of the arm's reach an offset waypoint may be unreachable.
+const WAYPOINT_TIMEOUT: u32 = 150;
 
 /// Offsets and maneuver draws are clipped to this many standard deviations.
 const CLIP_SIGMAS: f64 = 2.0;
@@ -385,6 +412,8 @@ pub struct NonMarkovianGearExpert {
     phase: GearPhase,
     /// `MoveToPegXy`: the hover waypoint has been reached (or skipped).
     hovered: bool,
+    /// Steps since the stored phase was entered (or the hover waypoint reached).
+    phase_steps: u32,
     /// Steps left of a sticky wait (drawn when a transition's condition first held).
     sticky_left: Option<u32>,
     maneuver: Option<Maneuver>,
@@ -420,6 +449,7 @@ impl NonMarkovianGearExpert {
             rng_pause: latent_rng(0, STREAM_PAUSE),
             phase: GearPhase::MoveToGearXy,
             hovered: false,
+            phase_steps: 0,
             sticky_left: None,
             maneuver: None,
             picked_aligned: false,
@@ -455,6 +485,9 @@ impl NonMarkovianGearExpert {
     /// The latent offset of `phase`'s waypoint (zero for the precision phases, for
     /// `MoveToPegXy` once its hover waypoint is reached, and with the latent plan off).
     fn offset(&self, phase: GearPhase) -> Offset {
+        if self.phase_steps > WAYPOINT_TIMEOUT {
+            return Offset::default();
+        }
         match phase {
             GearPhase::MoveToGearXy => self.offsets[0],
             GearPhase::RaiseGear => self.offsets[1],
@@ -542,6 +575,7 @@ impl NonMarkovianGearExpert {
             _ => {}
         }
         self.phase = phase;
+        self.phase_steps = 0;
         self.sticky_left = None;
     }
 
@@ -645,9 +679,13 @@ impl NonMarkovianGearExpert {
             }
         }
         self.mode = GearMode::Fsm;
+        self.phase_steps = self.phase_steps.saturating_add(1);
         match self.next(v) {
             Next::Stay => self.sticky_left = None,
-            Next::Hovered => self.hovered = true,
+            Next::Hovered => {
+                self.hovered = true;
+                self.phase_steps = 0;
+            }
             Next::Recover(p) => {
                 self.maneuver = None;
                 self.enter(p);
@@ -764,6 +802,7 @@ impl Expert for NonMarkovianGearExpert {
         self.rng_pause = latent_rng(seed, STREAM_PAUSE);
         self.phase = GearPhase::MoveToGearXy;
         self.hovered = false;
+        self.phase_steps = 0;
         self.sticky_left = None;
         self.maneuver = None;
         self.picked_aligned = false;

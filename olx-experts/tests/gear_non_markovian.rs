@@ -14,7 +14,7 @@ use olx_experts::Expert;
 use olx_tasks::gear::GearInsertion;
 use proptest::prelude::*;
 
-/// Observations, actions and (for the non-Markovian expert) stored phases and modes of at
+/// Observations, actions and the outcome of at
 /// most `max_steps` steps of one episode.
 struct Trace {
     observations: Vec<Observation>,
@@ -72,11 +72,13 @@ fn non_markovian_expert_solves_seeded_episodes() {
     assert!(wins >= 8, "the expert solved only {wins} of 10 episodes");
 }
 
-/// Each injection on its own makes the expert act differently from the Markovian one.
+/// Each injection on its own makes the expert act differently from the Markovian one, and
+/// from the sequential FSM with every injection off (so the change is the injection's).
 #[test]
 fn each_injection_alone_changes_the_actions() {
     let mut env = GearInsertion::new().unwrap();
     let m = trace(&mut env, &mut MarkovianGearExpert::new(), 3, 200);
+    let seq = trace(&mut env, &mut nm(NonMarkovianGearConfig::none()), 3, 200);
     type Switch = fn(&mut NonMarkovianGearConfig);
     let switches: [(&str, Switch); 4] = [
         ("latent plan", |c| c.latent_plan.enabled = true),
@@ -91,7 +93,13 @@ fn each_injection_alone_changes_the_actions() {
         let t = (0..m.actions.len().min(n.actions.len()))
             .find(|&t| m.actions[t] != n.actions[t])
             .unwrap_or_else(|| panic!("{name} alone never changed an action"));
-        println!("{name}: first differs from the Markovian expert at step {t}");
+        let u = (0..seq.actions.len().min(n.actions.len()))
+            .find(|&t| seq.actions[t] != n.actions[t])
+            .unwrap_or_else(|| panic!("{name} alone acts as the bare sequential FSM"));
+        println!(
+            "{name}: first differs from the Markovian expert at step {t}, from the sequential \
+             FSM at step {u}"
+        );
     }
 }
 
@@ -122,7 +130,7 @@ fn same_seed_gives_the_same_actions() {
 }
 
 /// In a clean episode the stored phase visits the pick-and-insert order without going back,
-/// every action lies inside the action spec, and the maneuvers, sticky waits and pauses all
+/// every action lies inside the action spec, and both maneuvers, sticky waits and pauses all
 /// occur.
 #[test]
 fn stored_phase_only_advances_and_actions_stay_in_the_spec() {
@@ -138,7 +146,7 @@ fn stored_phase_only_advances_and_actions_stay_in_the_spec() {
         let a = expert.act(&obs);
         assert!(spec.contains(&a), "step {}: {a:?}", obs.len() - 1);
         phases.push(expert.phase());
-        modes.push(expert.last_mode());
+        modes.push((expert.phase(), expert.last_mode()));
         let s = env.step(&a).unwrap();
         obs.push(s.obs);
         if s.done {
@@ -164,12 +172,24 @@ fn stored_phase_only_advances_and_actions_stay_in_the_spec() {
         "phases {phases:?}"
     );
     assert_eq!(&phases[..order.len()], &order[..], "phases {phases:?}");
-    for m in [GearMode::Align, GearMode::Sticky, GearMode::Pause] {
-        assert!(modes.contains(&m), "no {m:?} step in seed {seed}");
+    for m in [GearMode::Sticky, GearMode::Pause] {
+        assert!(
+            modes.iter().any(|(_, x)| *x == m),
+            "no {m:?} step in seed {seed}"
+        );
+    }
+    // Both maneuvers: hovering before the pick, dithering over the shaft before the insertion.
+    for p in [MoveToGearZ, MoveToPegXy] {
+        assert!(
+            modes.contains(&(p, GearMode::Align)),
+            "no alignment maneuver in {p:?} in seed {seed}"
+        );
     }
     // Unreadable input gives the fallback, never a panic.
     assert_eq!(expert.act(&[]), MarkovianGearExpert::fallback_action());
     assert_eq!(expert.last_mode(), GearMode::Fallback);
+    // A fallback advances nothing.
+    assert_eq!(expert.phase(), *phases.last().unwrap());
 }
 
 proptest! {

@@ -39,8 +39,9 @@
 //! 2. **Sticky transitions** ([`GearStickyConfig`]). When a forward transition's condition
 //!    first holds, a latent coin (probability [`GearStickyConfig::probability`]) decides
 //!    whether it is sticky; if so the expert draws `k ~ U{k_min..=k_max}` (2..16, the paper's
-//!    "up to 16") and keeps acting in the old phase for `k` steps; then it advances if the
-//!    condition still holds (else waits for it anew). Recoveries are never sticky. *Why:* the
+//!    "up to 16") and keeps acting in the old phase for `k` more steps, then advances. If the
+//!    condition lapses during the wait, the wait is dropped and a new coin and `k` are drawn
+//!    when it next holds. Recoveries are never sticky. *Why:* the
 //!    steps waited are hidden.
 //! 3. **Latent-count alignment maneuvers** ([`GearAlignmentConfig`]). *Before the pick* (on
 //!    `MoveToGearXy` → `MoveToGearZ`) and *before the insertion* (on `MoveToPegXy` →

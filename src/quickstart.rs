@@ -64,12 +64,12 @@ pub struct QuickstartConfig {
 }
 
 impl Default for QuickstartConfig {
-    /// Sized for a 2-core laptop: 300 noise-free demos per expert, a FiLM U-Net `[32, 64, 128]` trained 10 000 steps of batch 32 at lr
+    /// Sized for a 2-core laptop: 300 noise-free demos per expert, a FiLM U-Net `[32, 64, 128]` trained 20 000 steps of batch 32 at lr
     /// 1e-3 (both policies at once), checkpoints every 2 epochs, the best one swept over all
     /// ten `T_exec` × 50 episodes on 50 parallel environments.
     fn default() -> Self {
         let mut train = TrainJobConfig {
-            steps: Some(10_000),
+            steps: Some(20_000),
             ..TrainJobConfig::default()
         };
         train.net.down_dims = vec![32, 64, 128];

@@ -37,7 +37,7 @@
 //!    its offsets after a stuck event). *Why:* the offsets
 //!    are drawn from the seed, not observed.
 //! 2. **Sticky transitions** ([`GearStickyConfig`]). When a forward transition's condition
-//!    first holds, a latent coin (probability [`GearStickyConfig::probability`]) decides
+//!    first holds, a latent coin (probability [`StickyConfig::probability`](crate::pusht::non_markovian::StickyConfig::probability)) decides
 //!    whether it is sticky; if so the expert draws `k ~ U{k_min..=k_max}` (2..16, the paper's
 //!    "up to 16") and keeps acting in the old phase for `k` more steps, then advances. If the
 //!    condition lapses during the wait, the wait is dropped and a new coin and `k` are drawn
@@ -145,30 +145,9 @@ impl Default for GearLatentPlanConfig {
     }
 }
 
-/// Sticky transitions: a forward phase change waits `U{k_min..=k_max}` steps.
-#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
-#[serde(default)]
-pub struct GearStickyConfig {
-    /// Whether the injection is on.
-    pub enabled: bool,
-    /// Fewest extra steps in the old phase.
-    pub k_min: u32,
-    /// Most extra steps in the old phase (the paper: up to 16).
-    pub k_max: u32,
-    /// Probability that a given transition is sticky (a latent coin per transition).
-    pub probability: f64,
-}
-
-impl Default for GearStickyConfig {
-    fn default() -> Self {
-        Self {
-            enabled: true,
-            k_min: 2,
-            k_max: 16,
-            probability: 0.5,
-        }
-    }
-}
+/// Sticky transitions: a forward phase change waits `U{k_min..=k_max}` steps; the same
+/// switch, range and coin as the Push-T expert's (defaults: on, 2–16 steps, probability 0.5).
+pub type GearStickyConfig = crate::pusht::non_markovian::StickyConfig;
 
 /// Latent-count alignment maneuvers before the pick and before the insertion.
 #[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]

@@ -332,10 +332,7 @@ pub enum NonMarkovianConfigError {
 
 /// A standard normal draw (Box–Muller), clipped to ±[`CLIP_SIGMAS`] and scaled by `sigma`.
 fn clipped_normal(rng: &mut ChaCha8Rng, sigma: f64) -> f64 {
-    let u1: f64 = 1.0 - rng.random::<f64>(); // (0, 1]
-    let u2: f64 = rng.random::<f64>();
-    let z = (-2.0 * u1.ln()).sqrt() * (std::f64::consts::TAU * u2).cos();
-    sigma * z.clamp(-CLIP_SIGMAS, CLIP_SIGMAS)
+    sigma * crate::noise::standard_normal(rng).clamp(-CLIP_SIGMAS, CLIP_SIGMAS)
 }
 
 /// A uniform draw from `lo..=hi` (`lo ≤ hi`, checked by [`NonMarkovianConfig::validate`]).

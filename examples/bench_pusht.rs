@@ -65,7 +65,7 @@ fn main() -> Result<(), Box<dyn std::error::Error>> {
 
     // 1. Expert-in-the-loop env steps vs raw physics steps, interleaved in 3 rounds.
     let mut env = task.make_env()?;
-    let substeps = env.config().substeps;
+    let substeps = env.as_pusht().expect("a Push-T task").config().substeps;
     let mut expert = ExpertName::Markovian.make(task);
     let mut raw = Data::new(&olx::tasks::pusht::load_model()?)?;
     let (mut env_rates, mut raw_rates) = (Vec::new(), Vec::new());

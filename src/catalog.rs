@@ -1,10 +1,13 @@
 //! The tasks and experts that configs and the `olx` CLI name, and what each task feeds a
 //! policy.
 //!
-//! A [`TaskName`] (`"pusht-m"`, `"pusht-d"` in TOML) gives the environment, the dataset keys
-//! demos are written under ([`TaskName::obs_keys`]) and the matching [`PolicyInputs`], so that
-//! the features a policy is trained on and the features it is evaluated on come from one
-//! definition. An [`ExpertName`] (`"markovian"`, `"non_markovian"`) gives the scripted expert.
+//! A [`TaskName`] (`"pusht-m"`, `"pusht-d"`, `"gear-insertion"` in TOML) gives the
+//! environment ([`TaskEnv`]), the dataset keys demos are written under
+//! ([`TaskName::obs_keys`]) and the matching [`PolicyInputs`], so that the features a policy
+//! is trained on and the features it is evaluated on come from one definition. An
+//! [`ExpertName`] (`"markovian"`, `"non_markovian"`) gives the task's scripted expert; the
+//! non-Markovian expert's injections come from a config's `[non_markovian]` table
+//! ([`Injections`]), read as the chosen task's own injection config.
 //!
 //! ```
 //! use olx::catalog::{ExpertName, TaskName};
@@ -17,16 +20,23 @@
 //! assert_eq!(keys[0].name, "agent_pos");
 //! assert_eq!(keys.iter().map(|k| k.dim).sum::<usize>(), task.policy_inputs().low_dim_width(&obs));
 //! let _expert = ExpertName::Markovian.make(task);
+//!
+//! let gear: TaskName = "gear-insertion".parse()?;
+//! assert_eq!((gear.action_dim(), gear.make_env()?.spec().control_hz.round()), (7, 30.0));
 //! # Ok::<(), Box<dyn std::error::Error>>(())
 //! ```
 
 use crate::eval::{ObsField, PolicyInputs};
-use olx_core::env::{EnvError, Observation};
+use olx_core::env::{Env, EnvError, EnvSpec, EnvState, Observation, Step};
 use olx_core::mj::Model;
+use olx_experts::gear::non_markovian::NonMarkovianGearConfig;
+use olx_experts::gear::{MarkovianGearExpert, NonMarkovianGearExpert};
 use olx_experts::pusht::non_markovian::NonMarkovianConfigError;
 use olx_experts::pusht::{MarkovianPushExpert, NonMarkovianConfig, NonMarkovianPushExpert};
 use olx_experts::Expert;
+use olx_tasks::gear::{self, GearConfig, GearImages, GearInsertion};
 use olx_tasks::pusht::{self, ImageObsConfig, PushT, PushTConfig, Variant};
+use serde::de::DeserializeOwned;
 use serde::{Deserialize, Serialize};
 use std::fmt;
 use std::str::FromStr;
@@ -41,13 +51,76 @@ pub enum TaskName {
     /// Push-T, Drake-like: absolute xy actions, pose + return success, 75 s.
     #[serde(rename = "pusht-d")]
     PushTD,
+    /// GearInsertion (IsaacLab-like): a Panda slides the large gear onto its shaft; 7-D
+    /// delta-pose + gripper actions at 30 Hz, OSC in the loop, 400 steps.
+    #[serde(rename = "gear-insertion")]
+    GearInsertion,
 }
 
 /// Every task name, in the order `--help` lists them.
-pub const TASKS: [TaskName; 2] = [TaskName::PushTM, TaskName::PushTD];
+pub const TASKS: [TaskName; 3] = [TaskName::PushTM, TaskName::PushTD, TaskName::GearInsertion];
 
-/// The environment type of the tasks (all Push-T variants today).
-pub type TaskEnv = PushT;
+/// The environment of a task: one of the scene types, behind one [`Env`] implementation.
+#[derive(Debug)]
+pub enum TaskEnv {
+    /// A Push-T variant.
+    PushT(Box<PushT>),
+    /// GearInsertion.
+    Gear(Box<GearInsertion>),
+}
+
+impl TaskEnv {
+    /// The Push-T env, if this is one.
+    pub fn as_pusht(&self) -> Option<&PushT> {
+        match self {
+            Self::PushT(e) => Some(e.as_ref()),
+            Self::Gear(_) => None,
+        }
+    }
+
+    /// The GearInsertion env, if this is one.
+    pub fn as_gear(&self) -> Option<&GearInsertion> {
+        match self {
+            Self::Gear(e) => Some(e.as_ref()),
+            Self::PushT(_) => None,
+        }
+    }
+
+    fn env(&self) -> &dyn Env {
+        match self {
+            Self::PushT(e) => e.as_ref(),
+            Self::Gear(e) => e.as_ref(),
+        }
+    }
+
+    fn env_mut(&mut self) -> &mut dyn Env {
+        match self {
+            Self::PushT(e) => e.as_mut(),
+            Self::Gear(e) => e.as_mut(),
+        }
+    }
+}
+
+impl Env for TaskEnv {
+    fn spec(&self) -> &EnvSpec {
+        self.env().spec()
+    }
+    fn reset(&mut self, seed: u64) -> Result<Observation, EnvError> {
+        self.env_mut().reset(seed)
+    }
+    fn step(&mut self, action: &[f64]) -> Result<Step, EnvError> {
+        self.env_mut().step(action)
+    }
+    fn observation(&self) -> Result<Observation, EnvError> {
+        self.env().observation()
+    }
+    fn snapshot(&self) -> Result<EnvState, EnvError> {
+        self.env().snapshot()
+    }
+    fn restore(&mut self, state: &EnvState) -> Result<Observation, EnvError> {
+        self.env_mut().restore(state)
+    }
+}
 
 /// A low-dim dataset key and the observation field it holds.
 #[derive(Debug, Clone, Copy, PartialEq, Eq)]
@@ -78,23 +151,43 @@ impl TaskName {
         match self {
             Self::PushTM => "pusht-m",
             Self::PushTD => "pusht-d",
+            Self::GearInsertion => "gear-insertion",
         }
     }
 
-    /// The Push-T variant of this task.
-    pub fn variant(self) -> Variant {
+    /// The name plots and tables show (`"Push-T (M)"`, `"Push-T (D)"`, `"GearInsertion"`).
+    pub fn title(self) -> &'static str {
         match self {
-            Self::PushTM => Variant::M,
-            Self::PushTD => Variant::D,
+            Self::PushTM => "Push-T (M)",
+            Self::PushTD => "Push-T (D)",
+            Self::GearInsertion => "GearInsertion",
         }
     }
 
-    /// The task's default configuration.
-    pub fn config(self) -> PushTConfig {
-        PushTConfig::of(self.variant())
+    /// The Push-T variant of this task (`None` for the other scenes).
+    pub fn variant(self) -> Option<Variant> {
+        match self {
+            Self::PushTM => Some(Variant::M),
+            Self::PushTD => Some(Variant::D),
+            Self::GearInsertion => None,
+        }
     }
 
-    /// A fresh environment of this task. All environments of the process share one compiled
+    /// The Push-T configuration of this task (`None` for the other scenes).
+    pub fn pusht_config(self) -> Option<PushTConfig> {
+        self.variant().map(PushTConfig::of)
+    }
+
+    /// The camera rollout videos show by default (`"overhead"` for Push-T, `"front"` for
+    /// GearInsertion).
+    pub fn video_camera(self) -> &'static str {
+        match self {
+            Self::PushTM | Self::PushTD => "overhead",
+            Self::GearInsertion => "front",
+        }
+    }
+
+    /// A fresh environment of this task. All environments of a scene share one compiled
     /// model. Errors with [`EnvError::Physics`] if the model does not load.
     pub fn make_env(self) -> Result<TaskEnv, EnvError> {
         self.make_env_with_images(None)
@@ -103,28 +196,48 @@ impl TaskName {
     /// [`TaskName::make_env`] with camera images in every observation (`None`: state only).
     /// Errors also for an unknown camera or size, or without the `render` feature.
     pub fn make_env_with_images(self, images: Option<ImageObsConfig>) -> Result<TaskEnv, EnvError> {
-        static MODEL: OnceLock<Result<Arc<Model>, olx_core::mj::Error>> = OnceLock::new();
-        let model = MODEL.get_or_init(pusht::load_model).clone()?;
-        let mut config = self.config();
-        config.images = images;
-        PushT::with_model(config, model)
+        match self.pusht_config() {
+            Some(mut config) => {
+                static MODEL: OnceLock<Result<Arc<Model>, olx_core::mj::Error>> = OnceLock::new();
+                let model = MODEL.get_or_init(pusht::load_model).clone()?;
+                config.images = images;
+                Ok(TaskEnv::PushT(Box::new(PushT::with_model(config, model)?)))
+            }
+            None => {
+                static MODEL: OnceLock<Result<Arc<Model>, olx_core::mj::Error>> = OnceLock::new();
+                let model = MODEL.get_or_init(gear::load_model).clone()?;
+                let config = GearConfig {
+                    images: images.map(|im| GearImages {
+                        width: im.width,
+                        height: im.height,
+                        cameras: im.cameras,
+                    }),
+                    ..GearConfig::default()
+                };
+                Ok(TaskEnv::Gear(Box::new(GearInsertion::with_model(
+                    config, model,
+                )?)))
+            }
+        }
     }
 
-    /// The low-dim keys demos are stored under, in the order the policy concatenates them:
-    /// `agent_pos` (pusher x, y, yaw; 3) and `tee_pose` (T x, y, cos yaw, sin yaw; 4).
+    /// The low-dim keys demos are stored under, in the order the policy concatenates them.
+    /// Push-T: `agent_pos` (pusher x, y, yaw; 3) and `tee_pose` (T x, y, cos yaw, sin yaw;
+    /// 4). GearInsertion: `robot_state` (end-effector position, quaternion w-x-y-z, the two
+    /// finger positions; 9) and `gear_state` (large gear position and quaternion, shaft foot,
+    /// medium gear yaw; 11), the env's `proprio` and `privileged` vectors.
     pub fn obs_keys(self) -> Vec<ObsKey> {
-        vec![
-            ObsKey {
-                name: "agent_pos",
-                field: ObsField::Proprio,
-                dim: 3,
-            },
-            ObsKey {
-                name: "tee_pose",
-                field: ObsField::PrivilegedPlanar,
-                dim: 4,
-            },
-        ]
+        let key = |name, field, dim| ObsKey { name, field, dim };
+        match self {
+            Self::PushTM | Self::PushTD => vec![
+                key("agent_pos", ObsField::Proprio, 3),
+                key("tee_pose", ObsField::PrivilegedPlanar, 4),
+            ],
+            Self::GearInsertion => vec![
+                key("robot_state", ObsField::Proprio, 9),
+                key("gear_state", ObsField::Privileged, 11),
+            ],
+        }
     }
 
     /// The dataset key of the actions (`"action"`).
@@ -132,9 +245,12 @@ impl TaskName {
         "action"
     }
 
-    /// Action width (2: x, y).
+    /// Action width (Push-T 2: x, y; GearInsertion 7: delta pose and gripper).
     pub fn action_dim(self) -> usize {
-        2
+        match self {
+            Self::PushTM | Self::PushTD => 2,
+            Self::GearInsertion => 7,
+        }
     }
 
     /// What a low-dim policy of this task reads: the fields of [`TaskName::obs_keys`], in order.
@@ -178,16 +294,77 @@ impl FromStr for TaskName {
 #[derive(Debug, Clone, Copy, PartialEq, Eq, Hash, Serialize, Deserialize)]
 #[serde(rename_all = "snake_case")]
 pub enum ExpertName {
-    /// The deterministic, Markovian planner of the task.
+    /// The task's deterministic, Markovian state machine or planner.
     Markovian,
-    /// The Markovian planner with injected hidden state (latent plan, sticky transitions,
+    /// The Markovian expert with injected hidden state (latent plan, sticky transitions,
     /// latent-count alignment maneuvers, idle pauses; see
-    /// [`olx_experts::pusht::NonMarkovianConfig`]).
+    /// [`olx_experts::pusht::NonMarkovianConfig`] and [`NonMarkovianGearConfig`]).
     NonMarkovian,
 }
 
 /// Every expert name.
 pub const EXPERTS: [ExpertName; 2] = [ExpertName::Markovian, ExpertName::NonMarkovian];
+
+/// A config's `[non_markovian]` table: the injections of the non-Markovian expert of the
+/// config's task, kept as written and read as that task's own config when the expert is
+/// built ([`NonMarkovianConfig`] for Push-T, [`NonMarkovianGearConfig`] for
+/// GearInsertion), so an unknown key is an error that names it. Empty (the default): the
+/// expert's default injections.
+///
+/// ```
+/// use olx::catalog::{ExpertName, Injections, TaskName};
+///
+/// let injections: Injections = toml::from_str("sticky = { enabled = false }")?;
+/// let expert = ExpertName::NonMarkovian.make_with(TaskName::GearInsertion, &injections)?;
+/// assert_eq!(expert.config_json()["sticky"]["enabled"], false);
+/// let typo: Injections = toml::from_str("stiky = { enabled = false }")?;
+/// let err = ExpertName::NonMarkovian.make_with(TaskName::PushTM, &typo).unwrap_err();
+/// assert!(err.to_string().contains("stiky"), "{err}");
+/// # Ok::<(), Box<dyn std::error::Error>>(())
+/// ```
+#[derive(Debug, Clone, Default, PartialEq, Serialize, Deserialize)]
+#[serde(transparent)]
+pub struct Injections(pub toml::Table);
+
+/// Why an expert could not be built from its settings.
+#[derive(Debug, Clone, PartialEq, thiserror::Error)]
+pub enum ExpertConfigError {
+    /// The `[non_markovian]` table does not parse as the task's injection config.
+    #[error("the {task} injections: {message}")]
+    Parse {
+        /// The task whose config was expected.
+        task: TaskName,
+        /// The parser's message (names the key).
+        message: String,
+    },
+    /// A value is out of range.
+    #[error(transparent)]
+    Invalid(#[from] NonMarkovianConfigError),
+}
+
+impl Injections {
+    /// The table of a typed injection config (e.g. a modified [`NonMarkovianConfig`]).
+    /// Errors with [`ExpertConfigError::Parse`] if it does not serialize as a TOML table.
+    pub fn of<T: Serialize>(task: TaskName, config: &T) -> Result<Self, ExpertConfigError> {
+        toml::Table::try_from(config)
+            .map(Self)
+            .map_err(|e| ExpertConfigError::Parse {
+                task,
+                message: e.to_string(),
+            })
+    }
+
+    /// The table read as `task`'s injection config `T`. Errors with
+    /// [`ExpertConfigError::Parse`] naming an unknown key or a wrongly typed value.
+    pub fn parse<T: DeserializeOwned>(&self, task: TaskName) -> Result<T, ExpertConfigError> {
+        toml::Value::Table(self.0.clone())
+            .try_into()
+            .map_err(|e: toml::de::Error| ExpertConfigError::Parse {
+                task,
+                message: e.message().to_string(),
+            })
+    }
+}
 
 impl ExpertName {
     /// The name used in configs (`"markovian"`).
@@ -200,25 +377,29 @@ impl ExpertName {
 
     /// A fresh expert for `task` with the default injections.
     pub fn make(self, task: TaskName) -> TaskExpert {
-        self.make_with(task, &NonMarkovianConfig::default())
+        self.make_with(task, &Injections::default())
             .expect("the default non-Markovian injections are valid (tested)")
     }
 
-    /// A fresh expert for `task`; `non_markovian` configures the injections of
-    /// [`ExpertName::NonMarkovian`] (ignored by the others). Errors when it is invalid.
+    /// A fresh expert for `task`; `injections` configures the injections of
+    /// [`ExpertName::NonMarkovian`] (ignored by the others). Errors when they do not parse
+    /// as the task's injection config or are out of range.
     pub fn make_with(
         self,
         task: TaskName,
-        non_markovian: &NonMarkovianConfig,
-    ) -> Result<TaskExpert, NonMarkovianConfigError> {
-        Ok(match self {
-            Self::Markovian => {
-                TaskExpert::Markovian(Box::new(MarkovianPushExpert::new(task.config())))
+        injections: &Injections,
+    ) -> Result<TaskExpert, ExpertConfigError> {
+        Ok(match (self, task.pusht_config()) {
+            (Self::Markovian, Some(config)) => {
+                TaskExpert::PushMarkovian(Box::new(MarkovianPushExpert::new(config)))
             }
-            Self::NonMarkovian => TaskExpert::NonMarkovian(Box::new(NonMarkovianPushExpert::new(
-                task.config(),
-                non_markovian.clone(),
-            )?)),
+            (Self::NonMarkovian, Some(config)) => TaskExpert::PushNonMarkovian(Box::new(
+                NonMarkovianPushExpert::new(config, injections.parse::<NonMarkovianConfig>(task)?)?,
+            )),
+            (Self::Markovian, None) => TaskExpert::GearMarkovian(Box::default()),
+            (Self::NonMarkovian, None) => TaskExpert::GearNonMarkovian(Box::new(
+                NonMarkovianGearExpert::new(injections.parse::<NonMarkovianGearConfig>(task)?)?,
+            )),
         })
     }
 }
@@ -246,10 +427,14 @@ impl FromStr for ExpertName {
 /// One of the scripted experts (a concrete type, so demo generation stays generic).
 #[derive(Debug, Clone)]
 pub enum TaskExpert {
-    /// See [`ExpertName::Markovian`].
-    Markovian(Box<MarkovianPushExpert>),
-    /// See [`ExpertName::NonMarkovian`].
-    NonMarkovian(Box<NonMarkovianPushExpert>),
+    /// The Markovian Push-T planner.
+    PushMarkovian(Box<MarkovianPushExpert>),
+    /// The non-Markovian Push-T expert.
+    PushNonMarkovian(Box<NonMarkovianPushExpert>),
+    /// The Markovian GearInsertion state machine.
+    GearMarkovian(Box<MarkovianGearExpert>),
+    /// The non-Markovian GearInsertion expert.
+    GearNonMarkovian(Box<NonMarkovianGearExpert>),
 }
 
 impl TaskExpert {
@@ -257,25 +442,29 @@ impl TaskExpert {
     /// injections of a non-Markovian expert; `{}` for a Markovian one).
     pub fn config_json(&self) -> serde_json::Value {
         match self {
-            Self::Markovian(_) => serde_json::json!({}),
-            Self::NonMarkovian(e) => serde_json::to_value(e.config()).unwrap_or_default(),
+            Self::PushMarkovian(_) | Self::GearMarkovian(_) => serde_json::json!({}),
+            Self::PushNonMarkovian(e) => serde_json::to_value(e.config()).unwrap_or_default(),
+            Self::GearNonMarkovian(e) => serde_json::to_value(e.config()).unwrap_or_default(),
+        }
+    }
+
+    fn expert(&mut self) -> &mut dyn Expert {
+        match self {
+            Self::PushMarkovian(e) => e.as_mut(),
+            Self::PushNonMarkovian(e) => e.as_mut(),
+            Self::GearMarkovian(e) => e.as_mut(),
+            Self::GearNonMarkovian(e) => e.as_mut(),
         }
     }
 }
 
 impl Expert for TaskExpert {
     fn act(&mut self, obs_history: &[Observation]) -> Vec<f64> {
-        match self {
-            Self::Markovian(e) => e.act(obs_history),
-            Self::NonMarkovian(e) => e.act(obs_history),
-        }
+        self.expert().act(obs_history)
     }
 
     fn reset(&mut self, seed: u64) {
-        match self {
-            Self::Markovian(e) => e.reset(seed),
-            Self::NonMarkovian(e) => e.reset(seed),
-        }
+        self.expert().reset(seed)
     }
 }
 
@@ -295,7 +484,10 @@ mod tests {
             assert_eq!(toml::from_str::<W>(&toml).unwrap().t, t);
         }
         let e = "pusht-x".parse::<TaskName>().unwrap_err();
-        assert!(e.to_string().contains("pusht-m, pusht-d"), "{e}");
+        assert!(
+            e.to_string().contains("pusht-m, pusht-d, gear-insertion"),
+            "{e}"
+        );
         let e = "greedy".parse::<ExpertName>().unwrap_err();
         assert!(e.to_string().contains("markovian"), "{e}");
     }
@@ -304,7 +496,7 @@ mod tests {
     fn every_expert_builds_with_its_defaults_and_records_its_settings() {
         for t in TASKS {
             for e in EXPERTS {
-                let x = e.make_with(t, &NonMarkovianConfig::default()).unwrap();
+                let x = e.make_with(t, &Injections::default()).unwrap();
                 let json = x.config_json();
                 match e {
                     ExpertName::Markovian => assert_eq!(json, serde_json::json!({})),
@@ -314,25 +506,55 @@ mod tests {
         }
         let mut bad = NonMarkovianConfig::default();
         bad.latent_plan.contact_sigma = -1.0;
-        assert!(ExpertName::NonMarkovian
+        let bad = Injections::of(TaskName::PushTM, &bad).unwrap();
+        let err = ExpertName::NonMarkovian
             .make_with(TaskName::PushTM, &bad)
-            .is_err());
+            .unwrap_err();
+        assert!(matches!(err, ExpertConfigError::Invalid(_)), "{err}");
+        // A Push-T key is not a GearInsertion one.
+        let err = ExpertName::NonMarkovian
+            .make_with(TaskName::GearInsertion, &bad)
+            .unwrap_err();
+        assert!(
+            err.to_string().contains("gear-insertion injections"),
+            "{err}"
+        );
+    }
+
+    #[test]
+    fn injections_round_trip_a_typed_config() {
+        let mut c = NonMarkovianGearConfig::default();
+        c.sticky.enabled = false;
+        let t = TaskName::GearInsertion;
+        let back: NonMarkovianGearConfig = Injections::of(t, &c).unwrap().parse(t).unwrap();
+        assert_eq!(back, c);
     }
 
     #[test]
     fn obs_keys_match_the_policy_inputs() {
+        for t in TASKS {
+            let mut env = t.make_env().unwrap();
+            let obs = env.reset(0).unwrap();
+            let keys = t.obs_keys();
+            let feats = t.policy_inputs().env_obs(&obs).low_dim.unwrap();
+            assert_eq!(
+                feats.len(),
+                keys.iter().map(|k| k.dim).sum::<usize>(),
+                "{t}"
+            );
+            assert_eq!(env.spec().action.len(), t.action_dim(), "{t}");
+        }
         let obs = Observation {
             proprio: vec![0.1, 0.2, 0.0],
             privileged: vec![0.3, -0.1, std::f64::consts::FRAC_PI_2],
             images: Vec::new(),
         };
-        for t in TASKS {
-            let keys = t.obs_keys();
-            let inputs = t.policy_inputs();
-            let feats = inputs.env_obs(&obs).low_dim.unwrap();
-            assert_eq!(feats.len(), keys.iter().map(|k| k.dim).sum::<usize>());
-            // The planar encoding: (x, y, cos, sin).
-            assert!((feats[5] - 0.0).abs() < 1e-6 && (feats[6] - 1.0).abs() < 1e-6);
-        }
+        // The planar encoding of Push-T: (x, y, cos, sin).
+        let feats = TaskName::PushTM
+            .policy_inputs()
+            .env_obs(&obs)
+            .low_dim
+            .unwrap();
+        assert!((feats[5] - 0.0).abs() < 1e-6 && (feats[6] - 1.0).abs() < 1e-6);
     }
 }

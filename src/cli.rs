@@ -81,7 +81,7 @@ pub fn init_threads() {
 pub enum Command {
     /// Generate scripted-expert demos of a task into a Zarr store.
     ///
-    /// Keys: task ("pusht-m" | "pusht-d"), expert ("markovian" | "non_markovian"), episodes
+    /// Keys: task ("pusht-m" | "pusht-d" | "gear-insertion"), expert ("markovian" | "non_markovian"), episodes
     /// (successful episodes kept), seed_base, max_attempts, threads, out, if_exists ("error" |
     /// "reuse" | "overwrite"), [non_markovian] (the injections), [noise] (std, clean_fraction:
     /// executed-action noise, clean actions recorded).
@@ -106,7 +106,8 @@ pub enum Command {
     Plot(PlotArgs),
     /// Run the quick-start experiment: demos → training → sweep for each expert.
     ///
-    /// Keys: out, task, experts, demos, demo_seed_base, [noise], train_jobs, max_checkpoints, [train]
+    /// Keys: out, task, experts, demos, demo_seed_base, [noise], [non_markovian], train_jobs,
+    /// max_checkpoints, [train]
     /// (as `olx train`), [sweep] (as `olx sweep`'s [sweep]), [videos] (seeds, t_exec, camera, size).
     Quickstart(ConfigArgs),
 }

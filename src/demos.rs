@@ -15,12 +15,10 @@
 //! # Ok::<(), olx::demos::DemosError>(())
 //! ```
 
-use crate::catalog::{ExpertName, TaskName};
+use crate::catalog::{ExpertConfigError, ExpertName, Injections, TaskName};
 use olx_core::dataset::{DatasetError, Episode, EpisodeMeta, EpisodeStore, Schema};
 use olx_core::env::EnvError;
 use olx_experts::noise::{ExecutionNoise, NoiseConfigError};
-use olx_experts::pusht::non_markovian::NonMarkovianConfigError;
-use olx_experts::pusht::NonMarkovianConfig;
 use olx_experts::rollout::Episode as ExpertEpisode;
 use serde::{Deserialize, Serialize};
 use std::path::{Path, PathBuf};
@@ -60,8 +58,9 @@ pub struct DemosConfig {
     pub out: PathBuf,
     /// What to do when `out` exists (default `"error"`).
     pub if_exists: IfExists,
-    /// The injections of the `non_markovian` expert (default: all on; ignored otherwise).
-    pub non_markovian: NonMarkovianConfig,
+    /// The injections of the `non_markovian` expert, read as the task's own injection config
+    /// (see [`Injections`]; default: that expert's defaults, all on; ignored by `markovian`).
+    pub non_markovian: Injections,
     /// "Record clean, execute noisy": Gaussian noise on the executed actions, the expert's
     /// clean action recorded (default `None`: no noise). See `olx_experts::noise`.
     pub noise: Option<ExecutionNoise>,
@@ -78,7 +77,7 @@ impl Default for DemosConfig {
             threads: None,
             out: PathBuf::from("demos.zarr"),
             if_exists: IfExists::Error,
-            non_markovian: NonMarkovianConfig::default(),
+            non_markovian: Injections::default(),
             noise: None,
         }
     }
@@ -143,7 +142,7 @@ pub enum DemosError {
     Env(#[from] EnvError),
     /// The non-Markovian expert's config is invalid.
     #[error("demos config: non_markovian: {0}")]
-    Expert(#[from] NonMarkovianConfigError),
+    Expert(#[from] ExpertConfigError),
     /// The execution noise does not fit the task's action.
     #[error("demos config: noise: {0}")]
     Noise(#[from] NoiseConfigError),

@@ -154,8 +154,9 @@ pub struct VideoSettings {
     pub seeds: Vec<u64>,
     /// Execution horizons to record at (default `[1, 8]`).
     pub t_exec: Vec<usize>,
-    /// Camera (default `"overhead"`).
-    pub camera: String,
+    /// Camera; default `None`: the task's ([`TaskName::video_camera`]: `overhead` for
+    /// Push-T, `front` for GearInsertion).
+    pub camera: Option<String>,
     /// Square image side in pixels (default 128).
     pub size: u32,
     /// Time limit in steps; `None` (default) uses the task's.
@@ -167,7 +168,7 @@ impl Default for VideoSettings {
         Self {
             seeds: vec![100_000, 100_001],
             t_exec: vec![1, 8],
-            camera: "overhead".into(),
+            camera: None,
             size: 128,
             max_steps: None,
         }
@@ -212,10 +213,14 @@ pub fn record_policy_gifs(
     if video.seeds.is_empty() || video.t_exec.is_empty() {
         return Ok(Vec::new());
     }
+    let camera = video
+        .camera
+        .clone()
+        .unwrap_or_else(|| task.video_camera().to_string());
     let images = olx_tasks::pusht::ImageObsConfig {
         width: video.size,
         height: video.size,
-        cameras: vec![video.camera.clone()],
+        cameras: vec![camera.clone()],
     };
     let mut envs = video
         .seeds
@@ -226,7 +231,7 @@ pub fn record_policy_gifs(
         })
         .collect::<Result<Vec<_>, _>>()
         .map_err(|e| EvalError::Setup {
-            what: format!("{task} environment with camera {:?}", video.camera),
+            what: format!("{task} environment with camera {camera:?}"),
             source: Box::new(e),
         })?;
     let mut out = Vec::new();

@@ -15,7 +15,7 @@
 //! - `videos/<expert>_texec<T>_seed<S>.gif` — rollouts of each policy's best checkpoint;
 //! - `quickstart.json` — the config and the time each stage took.
 
-use crate::catalog::{ExpertName, TaskName};
+use crate::catalog::{ExpertName, Injections, TaskName};
 use crate::demos::{generate_demos, DemosConfig, DemosError, DemosReport, IfExists};
 use crate::eval::{PolicyEntry, SweepConfig, SweepSummary};
 use crate::evaluate::{
@@ -46,6 +46,9 @@ pub struct QuickstartConfig {
     /// `olx_experts::noise`); default `None`, noise-free demos as in the paper's first
     /// experiment (1 cm of noise was measured not to help here, see the README).
     pub noise: Option<ExecutionNoise>,
+    /// The injections of the `non_markovian` expert, read as the task's own config (see
+    /// [`Injections`]; default: that expert's defaults).
+    pub non_markovian: Injections,
     /// Training of every policy (`task`, `dataset` and `out` are set per expert).
     pub train: TrainJobConfig,
     /// Policies trained at once, each on its own thread with an equal share of the cores
@@ -55,7 +58,8 @@ pub struct QuickstartConfig {
     pub train_jobs: Option<usize>,
     /// Checkpoints evaluated per policy, best validation first (default 1).
     pub max_checkpoints: usize,
-    /// The sweep (`policies` is filled in).
+    /// The sweep (`policies` is filled in; an empty `title` becomes `"<task title>, T_o = <t_o>"`,
+    /// e.g. `"Push-T (M), T_o = 2"`).
     pub sweep: SweepConfig,
     /// Rollout GIFs of each policy's best checkpoint into `<out>/videos/` (default: seeds
     /// 100000 and 100001 at `T_exec` 1 and 8, overhead camera, 128²); `None` or
@@ -85,13 +89,14 @@ impl Default for QuickstartConfig {
             demos: 300,
             demo_seed_base: 0,
             noise: None,
+            non_markovian: Injections::default(),
             train,
             train_jobs: None,
             max_checkpoints: 1,
             sweep: SweepConfig {
                 episodes: 50,
                 n_envs: 50,
-                title: "Push-T (M), T_o = 2".into(),
+                title: String::new(),
                 ..SweepConfig::default()
             },
             videos: Some(VideoSettings::default()),
@@ -248,6 +253,7 @@ pub fn run_quickstart(cfg: &QuickstartConfig) -> Result<QuickstartReport, Quicks
             out: cfg.out.join("demos").join(format!("{expert}.zarr")),
             if_exists: IfExists::Reuse,
             noise: cfg.noise.clone(),
+            non_markovian: cfg.non_markovian.clone(),
             ..DemosConfig::default()
         };
         let r = match generate_demos(&dc) {
@@ -287,6 +293,9 @@ pub fn run_quickstart(cfg: &QuickstartConfig) -> Result<QuickstartReport, Quicks
     timed("train".into(), t);
     let t = Instant::now();
     let mut sweep = cfg.sweep.clone();
+    if sweep.title.is_empty() {
+        sweep.title = format!("{}, T_o = {}", cfg.task.title(), cfg.train.t_o);
+    }
     sweep.policies = cfg
         .experts
         .iter()

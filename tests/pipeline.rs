@@ -218,7 +218,7 @@ fn demos_train_sweep_end_to_end() {
     }
     assert!(gifs[1].path.ends_with("markovian_texec3_seed6.gif"));
     let bad = VideoSettings {
-        camera: "ceiling".into(),
+        camera: Some("ceiling".into()),
         ..video
     };
     let e =
@@ -240,7 +240,7 @@ fn non_markovian_demos_record_their_injections_and_reuse_checks_them() {
     assert_eq!(meta.expert, "pusht-m/non_markovian");
     assert_eq!(
         meta.expert_config,
-        serde_json::to_value(&cfg.non_markovian).unwrap()
+        serde_json::to_value(olx::experts::pusht::NonMarkovianConfig::default()).unwrap()
     );
     // Same settings: reused. Other injections: refused, the store untouched.
     let reuse = DemosConfig {
@@ -249,7 +249,7 @@ fn non_markovian_demos_record_their_injections_and_reuse_checks_them() {
     };
     assert!(generate_demos(&reuse).unwrap().reused);
     let mut other = reuse.clone();
-    other.non_markovian.sticky.enabled = false;
+    other.non_markovian = toml::from_str("sticky = { enabled = false }").unwrap();
     let e = generate_demos(&other).unwrap_err();
     assert!(matches!(e, DemosError::Mismatch { .. }), "{e}");
     // A Markovian config does not reuse non-Markovian demos.

@@ -119,7 +119,7 @@ const CLIP_SIGMAS: f64 = 2.0;
 
 /// The latent plan: per-episode waypoint offsets (m, rad).
 #[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
-#[serde(default)]
+#[serde(default, deny_unknown_fields)]
 pub struct GearLatentPlanConfig {
     /// Whether the injection is on.
     pub enabled: bool,
@@ -151,7 +151,7 @@ pub type GearStickyConfig = crate::pusht::non_markovian::StickyConfig;
 
 /// Latent-count alignment maneuvers before the pick and before the insertion.
 #[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
-#[serde(default)]
+#[serde(default, deny_unknown_fields)]
 pub struct GearAlignmentConfig {
     /// Whether the injection is on.
     pub enabled: bool,
@@ -191,7 +191,7 @@ impl Default for GearAlignmentConfig {
 
 /// Idle pauses on a hidden schedule (counts in control steps).
 #[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
-#[serde(default)]
+#[serde(default, deny_unknown_fields)]
 pub struct GearPauseConfig {
     /// Whether the injection is on.
     pub enabled: bool,
@@ -220,7 +220,7 @@ impl Default for GearPauseConfig {
 /// The non-Markovian injections of the GearInsertion expert (see the module docs).
 /// `Default`: all on.
 #[derive(Debug, Clone, PartialEq, Default, Serialize, Deserialize)]
-#[serde(default)]
+#[serde(default, deny_unknown_fields)]
 pub struct NonMarkovianGearConfig {
     /// Per-episode waypoint offsets.
     pub latent_plan: GearLatentPlanConfig,

@@ -83,7 +83,7 @@ const CLIP_SIGMAS: f64 = 2.0;
 
 /// The latent plan: per-episode offsets of the planner's targets (m).
 #[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
-#[serde(default)]
+#[serde(default, deny_unknown_fields)]
 pub struct LatentPlanConfig {
     /// Whether the injection is on.
     pub enabled: bool,
@@ -108,7 +108,7 @@ impl Default for LatentPlanConfig {
 
 /// Sticky transitions: a change of phase waits `U{k_min..=k_max}` steps.
 #[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
-#[serde(default)]
+#[serde(default, deny_unknown_fields)]
 pub struct StickyConfig {
     /// Whether the injection is on.
     pub enabled: bool,
@@ -133,7 +133,7 @@ impl Default for StickyConfig {
 
 /// Latent-count alignment maneuvers before a push.
 #[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
-#[serde(default)]
+#[serde(default, deny_unknown_fields)]
 pub struct AlignmentConfig {
     /// Whether the injection is on.
     pub enabled: bool,
@@ -171,7 +171,7 @@ impl Default for AlignmentConfig {
 
 /// Idle pauses on a hidden schedule (counts in control steps).
 #[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
-#[serde(default)]
+#[serde(default, deny_unknown_fields)]
 pub struct PauseConfig {
     /// Whether the injection is on.
     pub enabled: bool,
@@ -199,7 +199,7 @@ impl Default for PauseConfig {
 
 /// The non-Markovian injections (see the module docs). `Default`: all on.
 #[derive(Debug, Clone, PartialEq, Default, Serialize, Deserialize)]
-#[serde(default)]
+#[serde(default, deny_unknown_fields)]
 pub struct NonMarkovianConfig {
     /// Per-episode target offsets.
     pub latent_plan: LatentPlanConfig,

@@ -224,6 +224,8 @@ pub fn generate_demos(cfg: &DemosConfig) -> Result<DemosReport, DemosError> {
     if let Some(noise) = &cfg.noise {
         noise.validate(cfg.task.action_dim())?;
     }
+    // Bad injections fail before anything is touched.
+    cfg.expert.make_with(cfg.task, &cfg.non_markovian)?;
     let started = Instant::now();
     let out = &cfg.out;
     let target = if out.exists() {

@@ -70,3 +70,45 @@ fn bad_input_fails_with_a_message_naming_it() {
     assert!(!ok);
     assert!(err.contains("/nonexistent/sweep"), "{err}");
 }
+
+#[test]
+fn shipped_presets_are_valid_configs() {
+    let dir = std::path::Path::new(env!("CARGO_MANIFEST_DIR")).join("configs");
+    let mut seen = 0;
+    for entry in std::fs::read_dir(&dir).unwrap() {
+        let path = entry.unwrap().path();
+        if path.extension().is_some_and(|e| e == "toml") {
+            let (ok, out, err) = olx(&[
+                "quickstart",
+                "--print-config",
+                "--config",
+                path.to_str().unwrap(),
+            ]);
+            assert!(ok, "{}: {err}", path.display());
+            let cfg: toml::Table = toml::from_str(&out).unwrap();
+            assert!(cfg["task"].is_str(), "{}", path.display());
+            seen += 1;
+        }
+    }
+    assert!(seen > 0, "no presets in {}", dir.display());
+}
+
+#[test]
+fn an_unknown_injection_key_is_named_before_anything_is_written() {
+    let dir = tempfile::tempdir().unwrap();
+    let out = dir.path().join("never.zarr");
+    let (ok, _, err) = olx(&[
+        "demos",
+        "--set",
+        "task=gear-insertion",
+        "--set",
+        "expert=non_markovian",
+        "--set",
+        "non_markovian.stiky.enabled=false",
+        "--set",
+        format!("out={}", out.display()).as_str(),
+    ]);
+    assert!(!ok);
+    assert!(err.contains("stiky"), "{err}");
+    assert!(!out.exists());
+}

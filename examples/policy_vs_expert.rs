@@ -2,17 +2,17 @@
 //!
 //! ```text
 //! cargo run --release --example policy_vs_expert -- --checkpoint RUN/checkpoints \
-//!     [--expert markovian] [--seeds 0,1,2] [--trace]
+//!     [--task pusht-m] [--expert markovian] [--seeds 0,1,2] [--trace]
 //! ```
 //!
-//! Loads the best checkpoint of a Push-T (M) run and rolls it out at `T_exec = 1` from each
-//! seed. At every visited state it also asks a fresh copy of the expert what it would do there
-//! (the Markovian expert acts on the last two frames, so its answer is defined at any state the
-//! policy reaches) and prints, per episode, the mean and largest distance between the two
-//! actions, the step where the distance first exceeds 1 cm, and the outcome. `--trace` prints
-//! every step. Demo seeds start at 0, so seeds below the number of demos are states the policy
-//! was trained on: a large error there at step 0 points at a train/eval mismatch, a growing one
-//! at compounding errors.
+//! Loads the best checkpoint of a run on `--task` (default Push-T (M)) and rolls it out at
+//! `T_exec = 1` from each seed. At every visited state it also asks a fresh copy of the expert
+//! what it would do there (the Markovian expert acts on the last two frames, so its answer is
+//! defined at any state the policy reaches) and prints, per episode, the mean and largest
+//! distance between the two actions (in action units: metres for Push-T), the step where it
+//! first exceeds 0.01, and the outcome. `--trace` prints every step. Demo seeds start at 0, so
+//! seeds below the number of demos are states the policy was trained on: a large error there
+//! at step 0 points at a train/eval mismatch, a growing one at compounding errors.
 
 use olx::catalog::{ExpertName, TaskName};
 use olx::eval::ChunkPolicy;
@@ -43,12 +43,14 @@ fn main() -> Result<(), Box<dyn std::error::Error>> {
         .map(str::parse)
         .collect::<Result<_, _>>()?;
     let trace = args.iter().any(|a| a == "--trace");
-    let task = TaskName::PushTM;
+    let task: TaskName = value("--task")
+        .unwrap_or_else(|| "pusht-m".into())
+        .parse()?;
     let ckpt = expand_checkpoints(&checkpoint, 1)?.remove(0);
     println!("checkpoint {}", ckpt.display());
     let mut policy = load_policy(task, &ckpt)?;
     let mut env = task.make_env()?;
-    println!("seed  steps  success  mean |a−a*|  max |a−a*|  first > 1 cm");
+    println!("seed  steps  success  mean |a−a*|  max |a−a*|  first |a−a*| > 0.01");
     for &seed in &seeds {
         policy.reset(1)?;
         policy.set_seed(seed);
@@ -71,9 +73,16 @@ fn main() -> Result<(), Box<dyn std::error::Error>> {
                 .sqrt();
             let t = history.len() - 1;
             if trace {
+                let show = |a: &[f64]| {
+                    a.iter()
+                        .map(|v| format!("{v:+.4}"))
+                        .collect::<Vec<_>>()
+                        .join(" ")
+                };
                 println!(
-                    "  t {t:3} policy [{:+.4} {:+.4}] expert [{:+.4} {:+.4}] |Δ| {dist:.4}",
-                    action[0], action[1], wanted[0], wanted[1]
+                    "  t {t:3} policy [{}] expert [{}] |Δ| {dist:.4}",
+                    show(&action),
+                    show(&wanted)
                 );
             }
             sum += dist;

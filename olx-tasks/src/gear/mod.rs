@@ -50,7 +50,7 @@ pub use task::{GearStart, GearTask, ResetRanges};
 
 use crate::camera::CameraRig;
 
-use olx_core::control::{Arm, ControlError, Osc, OscConfig, OscTarget, Pose};
+use olx_core::control::{Arm, ControlError, ControlLog, Osc, OscConfig, OscTarget, Pose};
 use olx_core::env::{ArraySpec, Env, EnvError, EnvSpec, EnvState, Observation, Step};
 use olx_core::mj::{self, BodyId, Data, JointId, Model};
 use serde::{Deserialize, Serialize};
@@ -237,6 +237,7 @@ pub struct GearInsertion {
     osc: Osc<7>,
     ids: Ids,
     cameras: Option<CameraRig>,
+    log: ControlLog,
     step: usize,
     started: bool,
     done: bool,
@@ -340,10 +341,29 @@ impl GearInsertion {
             osc,
             ids,
             cameras,
+            log: ControlLog::default(),
             step: 0,
             started: false,
             done: false,
         })
+    }
+
+    /// What the controller did since construction or the last
+    /// [`GearInsertion::take_control_log`]: physics steps, QP fallbacks, and every physics
+    /// step's controls if recording.
+    pub fn control_log(&self) -> &ControlLog {
+        &self.log
+    }
+
+    /// Returns the control log and starts a new one, which records every physics step's
+    /// controls if `record` (a replay baseline for benchmarks; `nu` floats per physics step).
+    pub fn take_control_log(&mut self, record: bool) -> ControlLog {
+        let next = if record {
+            ControlLog::recording()
+        } else {
+            ControlLog::default()
+        };
+        std::mem::replace(&mut self.log, next)
     }
 
     /// The config.
@@ -494,6 +514,7 @@ impl GearInsertion {
                 self.arm.apply(&mut self.data, &cmd.tau)?;
                 let rate = self.data.joint_qvel(f1)?[0] + self.data.joint_qvel(f2)?[0];
                 self.data.ctrl_mut()[self.ids.gripper] = sign * force - damping * rate;
+                self.log.record(&cmd.path, self.data.ctrl());
                 self.data.step2()?;
                 Ok(())
             })();

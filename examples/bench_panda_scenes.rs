@@ -1,0 +1,148 @@
+//! Env speed of the Panda scenes with the OSC in the physics loop, against raw `mj_step` of
+//! the same model replaying the same controls, measured in the same run.
+//!
+//! ```text
+//! cargo run --release --example bench_panda_scenes -- [EPISODES] [ROUNDS]
+//! ```
+//!
+//! For each round and each seed `0..EPISODES` the Markovian expert drives the env to the end of
+//! an episode while the env logs the controls it writes at every physics step; only the
+//! `Env::step` calls are timed (the OSC, the gripper drive, the success test and the
+//! observation included). The baseline then restores the episode's reset state into a bare
+//! `Data` and replays those controls with raw `mj_step`: the very same trajectory (its final
+//! `qpos` is checked bit for bit) without any controller. Reported: median control steps/s and
+//! physics steps/s of the env, the replay's physics steps/s, their ratio, and how often the
+//! Clarabel QP ran instead of the closed-form OSC (a torque or joint limit would have bound).
+
+use olx::core::control::ControlLog;
+use olx::core::env::Env;
+use olx::core::mj::{sys, Data, State};
+use olx::experts::gear::MarkovianGearExpert;
+use olx::experts::Expert;
+use olx::tasks::gear::GearInsertion;
+use std::time::Instant;
+
+#[global_allocator]
+static GLOBAL: mimalloc::MiMalloc = mimalloc::MiMalloc;
+
+fn median(mut v: Vec<f64>) -> f64 {
+    v.sort_by(f64::total_cmp);
+    let n = v.len();
+    if n % 2 == 1 {
+        v[n / 2]
+    } else {
+        0.5 * (v[n / 2 - 1] + v[n / 2])
+    }
+}
+
+/// One episode: its reset state, the env's timed steps, its control log and final qpos.
+struct Episode {
+    start: State,
+    steps: usize,
+    env_s: f64,
+    log: ControlLog,
+    qpos: Vec<f64>,
+}
+
+fn run_episode(
+    env: &mut GearInsertion,
+    expert: &mut MarkovianGearExpert,
+    seed: u64,
+) -> Result<Episode, Box<dyn std::error::Error>> {
+    let mut history = vec![env.reset(seed)?];
+    expert.reset(seed);
+    let start = env.snapshot()?.physics;
+    env.take_control_log(true);
+    let (mut steps, mut env_s) = (0usize, 0.0f64);
+    loop {
+        let action = expert.act(&history);
+        let t = Instant::now();
+        let step = env.step(&action)?;
+        env_s += t.elapsed().as_secs_f64();
+        steps += 1;
+        if step.done {
+            break;
+        }
+        history.push(step.obs);
+    }
+    Ok(Episode {
+        start,
+        steps,
+        env_s,
+        log: env.take_control_log(false),
+        qpos: env.data().qpos().to_vec(),
+    })
+}
+
+/// Replays `ep`'s controls from its reset state with raw `mj_step`; seconds and final qpos.
+fn replay(data: &mut Data, ep: &Episode) -> Result<(f64, Vec<f64>), Box<dyn std::error::Error>> {
+    data.restore(&ep.start)?;
+    let nu = data.model().nu();
+    let ctrls = ep.log.ctrls.as_deref().unwrap_or_default();
+    let m = data.model().as_raw();
+    let t = Instant::now();
+    for c in ctrls.chunks_exact(nu) {
+        data.ctrl_mut().copy_from_slice(c);
+        // SAFETY: model and data are valid and belong together; the env stepped this very
+        // trajectory without mju_error.
+        unsafe { sys::mj_step(m, data.as_raw_mut()) };
+    }
+    Ok((t.elapsed().as_secs_f64(), data.qpos().to_vec()))
+}
+
+fn main() -> Result<(), Box<dyn std::error::Error>> {
+    let mut args = std::env::args().skip(1);
+    let episodes: u64 = args.next().map_or(Ok(10), |s| s.parse())?;
+    let rounds: usize = args.next().map_or(Ok(3), |s| s.parse())?;
+    let mut env = GearInsertion::new()?;
+    let mut expert = MarkovianGearExpert::new();
+    let mut raw = Data::new(&olx::tasks::gear::load_model()?)?;
+    let substeps = env.config().substeps;
+    println!(
+        "GearInsertion: {episodes} Markovian-expert episodes × {rounds} rounds, \
+         {substeps} physics steps of {} ms per control step",
+        1e3 * env.data().model().timestep()
+    );
+    let (mut env_rates, mut raw_rates, mut ctrl_rates) = (Vec::new(), Vec::new(), Vec::new());
+    let (mut substeps_total, mut qp, mut iters, mut identical) = (0u64, 0u64, 0u64, true);
+    for round in 0..rounds {
+        let (mut env_s, mut raw_s, mut steps, mut phys) = (0.0, 0.0, 0usize, 0u64);
+        for seed in 0..episodes {
+            let ep = run_episode(&mut env, &mut expert, seed)?;
+            let (s, qpos) = replay(&mut raw, &ep)?;
+            identical &= qpos == ep.qpos;
+            env_s += ep.env_s;
+            raw_s += s;
+            steps += ep.steps;
+            phys += ep.log.substeps;
+            qp += ep.log.qp_solves;
+            iters += ep.log.qp_iterations;
+        }
+        substeps_total += phys;
+        env_rates.push(phys as f64 / env_s);
+        ctrl_rates.push(steps as f64 / env_s);
+        raw_rates.push(phys as f64 / raw_s);
+        println!(
+            "round {round}: env {:.0} physics steps/s ({:.0} control steps/s), raw replay {:.0}",
+            env_rates[round], ctrl_rates[round], raw_rates[round]
+        );
+    }
+    let (env_rate, raw_rate) = (median(env_rates), median(raw_rates));
+    println!();
+    println!("| loop | physics steps/s | ratio to raw |");
+    println!("|---|---|---|");
+    println!("| raw `mj_step`, replayed env controls (baseline) | {raw_rate:.0} | 1.000 |");
+    println!(
+        "| `GearInsertion::step` (OSC, gripper, success test, observation) | {env_rate:.0} | {:.3} |",
+        env_rate / raw_rate
+    );
+    println!();
+    println!(
+        "control steps/s: {:.0}; QP fallbacks on {qp} of {substeps_total} physics steps ({:.2}%), \
+         {:.1} iterations each; replay identical to the env's trajectory: {identical}",
+        median(ctrl_rates),
+        100.0 * qp as f64 / substeps_total.max(1) as f64,
+        iters as f64 / qp.max(1) as f64
+    );
+    Ok(())
+}

@@ -9,5 +9,6 @@
 //! action specs, success test and time limit, on top of `olx-core`'s MuJoCo wrapper.
 
 pub mod camera;
+pub mod furniture;
 pub mod gear;
 pub mod pusht;

@@ -19,6 +19,7 @@
 
 pub mod demos;
 pub mod expert;
+pub mod furniture;
 pub mod gear;
 pub mod noise;
 pub mod pusht;

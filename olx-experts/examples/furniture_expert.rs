@@ -1,28 +1,53 @@
 //! Success rate of the FurnitureSimOneLeg expert over seeded resets.
 //!
-//! `cargo run --release -p olx-experts --example furniture_expert -- [episodes] [first_seed]`
-//! (default 200 resets from seed 0, the Markovian expert). Prints the success rate with its 95%
+//! `cargo run --release -p olx-experts --example furniture_expert -- [episodes] [first_seed] [--non-markovian]`
+//! (default 200 resets from seed 0, the Markovian expert; `--non-markovian` runs
+//! [`NonMarkovianOneLegExpert`] with every injection on, `ONE_LEG_NM_CONFIG=<json>` overriding
+//! its config, under the env's 900-step cap). Prints the success rate with its 95%
 //! Wilson interval, the mean episode length (0.05 s control steps), the throughput, and for each
-//! failed episode its seed, length, failure reason and the expert's phase at the end. With
-//! `ONE_LEG_TRACE=<seed>` it instead prints that episode step by step.
+//! failed episode its seed, length, failure reason and the Markovian phase of its last frame. With
+//! `ONE_LEG_TRACE=<seed>` it instead prints that episode step by step (with `--non-markovian`:
+//! the stored phase and what the expert did).
 
 use olx_core::env::Env;
 use olx_core::stats::SuccessRate;
-use olx_experts::furniture::{MarkovianOneLegExpert, OneLegView};
+use olx_experts::furniture::{
+    MarkovianOneLegExpert, NonMarkovianOneLegConfig, NonMarkovianOneLegExpert, OneLegView,
+};
 use olx_experts::rollout::run_episode;
 use olx_experts::Expert;
-use olx_tasks::furniture::FurnitureOneLeg;
+use olx_tasks::furniture::{load_model, FurnitureOneLeg, OneLegConfig};
 use std::time::Instant;
 
-fn trace(seed: u64) -> Result<(), Box<dyn std::error::Error>> {
-    let mut env = FurnitureOneLeg::new()?;
-    let mut expert = MarkovianOneLegExpert::new();
-    expert.reset(seed);
+fn trace(
+    seed: u64,
+    nm: Option<NonMarkovianOneLegConfig>,
+) -> Result<(), Box<dyn std::error::Error>> {
+    let config = OneLegConfig {
+        max_steps: if nm.is_some() { 900 } else { 700 },
+        ..OneLegConfig::default()
+    };
+    let mut env = FurnitureOneLeg::with_model(config, load_model()?)?;
+    let expert = MarkovianOneLegExpert::new();
+    let mut stored = nm.map(NonMarkovianOneLegExpert::new).transpose()?;
+    if let Some(e) = stored.as_mut() {
+        e.reset(seed);
+    }
     let mut obs = env.reset(seed)?;
     loop {
         let v = OneLegView::of(&obs).ok_or("unreadable observation")?;
-        let t = expert.target(&v);
-        let a = expert.act(std::slice::from_ref(&obs));
+        let mut t = expert.target(&v);
+        let a = match stored.as_mut() {
+            Some(e) => {
+                let a = e.act(std::slice::from_ref(&obs));
+                if let Some(p) = e.phase() {
+                    t.phase = p;
+                }
+                print!("{:?} ", e.last_mode());
+                a
+            }
+            None => expert.action(&obs),
+        };
         let s = env.step(&a)?;
         let th = v.thread;
         println!(
@@ -47,10 +72,23 @@ fn trace(seed: u64) -> Result<(), Box<dyn std::error::Error>> {
 }
 
 fn main() -> Result<(), Box<dyn std::error::Error>> {
+    let all: Vec<String> = std::env::args().skip(1).collect();
+    let non_markovian = all.iter().any(|a| a == "--non-markovian");
+    let nm_config = || -> Result<NonMarkovianOneLegConfig, serde_json::Error> {
+        match std::env::var("ONE_LEG_NM_CONFIG") {
+            Ok(json) => serde_json::from_str(&json),
+            Err(_) => Ok(NonMarkovianOneLegConfig::default()),
+        }
+    };
     if let Ok(seed) = std::env::var("ONE_LEG_TRACE") {
-        return trace(seed.parse()?);
+        let nm = if non_markovian {
+            Some(nm_config()?)
+        } else {
+            None
+        };
+        return trace(seed.parse()?, nm);
     }
-    let args: Vec<String> = std::env::args().skip(1).collect();
+    let args: Vec<&String> = all.iter().filter(|a| !a.starts_with("--")).collect();
     let n: u64 = match args.first() {
         Some(s) => s.parse().map_err(|e| format!("episodes {s:?}: {e}"))?,
         None => 200,
@@ -59,18 +97,27 @@ fn main() -> Result<(), Box<dyn std::error::Error>> {
         Some(s) => s.parse().map_err(|e| format!("first seed {s:?}: {e}"))?,
         None => 0,
     };
-    let mut env = FurnitureOneLeg::new()?;
-    let mut expert = MarkovianOneLegExpert::new();
+    let config = OneLegConfig {
+        max_steps: if non_markovian { 900 } else { 700 },
+        ..OneLegConfig::default()
+    };
+    let mut env = FurnitureOneLeg::with_model(config, load_model()?)?;
+    let markovian = MarkovianOneLegExpert::new();
+    let mut expert: Box<dyn Expert> = if non_markovian {
+        Box::new(NonMarkovianOneLegExpert::new(nm_config()?)?)
+    } else {
+        Box::new(markovian.clone())
+    };
     let (mut wins, mut steps) = (0u64, 0usize);
     let start = Instant::now();
     for seed in first..first + n {
-        let ep = run_episode(&mut env, &mut expert, seed)?;
+        let ep = run_episode(&mut env, expert.as_mut(), seed)?;
         steps += ep.outcome.steps;
         if ep.outcome.success {
             wins += 1;
         } else {
             let last = ep.observations.last().and_then(OneLegView::of);
-            let phase = last.map(|v| expert.phase(&v));
+            let phase = last.map(|v| markovian.phase(&v));
             println!(
                 "seed {seed}: failed after {} steps ({:?}), phase {:?}",
                 ep.outcome.steps, ep.outcome.failure, phase
@@ -81,7 +128,8 @@ fn main() -> Result<(), Box<dyn std::error::Error>> {
     let rate = SuccessRate::new(wins, n)?;
     let ci = rate.wilson95();
     println!(
-        "Markovian one-leg expert: {wins}/{n} = {:.1}% (95% Wilson {:.1}–{:.1}%), mean length {:.1} steps, {:.0} steps/s",
+        "{} one-leg expert: {wins}/{n} = {:.1}% (95% Wilson {:.1}–{:.1}%), mean length {:.1} steps, {:.0} steps/s",
+        if non_markovian { "non-Markovian" } else { "Markovian" },
         100.0 * rate.rate(),
         100.0 * ci.low,
         100.0 * ci.high,

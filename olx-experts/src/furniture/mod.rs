@@ -58,6 +58,10 @@
 //! of `R_tcpᵀ·R_target` with the angle clipped to 20°; gripper +1 close, −1 open. Clean (no
 //! noise): a deterministic function of the newest observation.
 
+pub mod non_markovian;
+
+pub use non_markovian::{NonMarkovianOneLegConfig, NonMarkovianOneLegExpert};
+
 use crate::expert::Expert;
 use olx_core::control::nalgebra::{Quaternion, UnitQuaternion, Vector3};
 use olx_core::env::Observation;

@@ -24,7 +24,8 @@
 //!
 //! Observation: `proprio` (16) = end-effector (site `tcp`) position (m, world), the first two
 //! rows of its rotation matrix (rot6d), its linear and angular velocity (m/s, rad/s, world),
-//! and the gripper width (m, gap between the pads, 0–0.08). `privileged` (14, for experts) =
+//! and the gripper width (m, gap between the pads; the finger joints' soft limits let the open
+//! gap reach about 8.4 cm). `privileged` (14, for experts) =
 //! the leg's pose then the plate's, each position (m) and quaternion w-x-y-z (w ≥ 0). Frames
 //! and geometry: [`task`].
 //!
@@ -334,7 +335,7 @@ impl FurnitureOneLeg {
                 ArraySpec::new(
                     "proprio",
                     [[-inf; 3].as_slice(), &[-1.0; 6], &[-inf; 6], &[0.0]].concat(),
-                    [[inf; 3].as_slice(), &[1.0; 6], &[inf; 6], &[0.08]].concat(),
+                    [[inf; 3].as_slice(), &[1.0; 6], &[inf; 6], &[0.09]].concat(),
                 )?,
                 ArraySpec::new(
                     "privileged",

@@ -6,8 +6,9 @@
 //! its config, under the env's 900-step cap). Prints the success rate with its 95%
 //! Wilson interval, the mean episode length (0.05 s control steps), the throughput, and for each
 //! failed episode its seed, length, failure reason and the Markovian phase of its last frame. With
-//! `ONE_LEG_TRACE=<seed>` it instead prints that episode step by step (with `--non-markovian`:
-//! the stored phase and what the expert did).
+//! `ONE_LEG_TRACE=<seed>` it instead prints that episode step by step: phase, tool, finger
+//! width, the Markovian FSM's target, parts and thread state (with `--non-markovian`, first
+//! what the expert did and then its stored phase).
 
 use olx_core::env::Env;
 use olx_core::stats::SuccessRate;

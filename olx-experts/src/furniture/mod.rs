@@ -68,7 +68,7 @@ use olx_core::env::Observation;
 use olx_tasks::furniture::rot6d;
 use olx_tasks::furniture::screw::{thread_state, PartState, ThreadState};
 use olx_tasks::furniture::task::{
-    hole_position, LEG_HALF_LENGTH, LEG_TIP, PLATE_HALF, PLATE_SEATED, TARGET_HOLE,
+    hole_position, LEG_HALF_LENGTH, LEG_HALF_WIDTH, LEG_TIP, PLATE_HALF, PLATE_SEATED, TARGET_HOLE,
 };
 use serde::{Deserialize, Serialize};
 use std::f64::consts::PI;
@@ -320,7 +320,7 @@ impl MarkovianOneLegExpert {
         let across = (d - v.leg_axis() * along).norm();
         v.width > self.cfg.grasp_width[0]
             && v.width < self.cfg.grasp_width[1]
-            && across < 0.01
+            && across < LEG_HALF_WIDTH + 0.003
             && along.abs() < LEG_HALF_LENGTH + 0.005
     }
 

@@ -681,3 +681,29 @@ impl Expert for MarkovianOneLegExpert {
 
     fn reset(&mut self, _seed: u64) {}
 }
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn wrap_below_lands_in_the_window() {
+        let hi = 100f64.to_radians();
+        for a in [-7.0, -1.0, 0.0, 1.7, 2.0, 9.0] {
+            let w = wrap_below(a, hi, PI / 2.0);
+            assert!(w <= hi + 1e-12 && w > hi - PI / 2.0, "{a} -> {w}");
+            let k = (a - w) / (PI / 2.0);
+            assert!((k - k.round()).abs() < 1e-9);
+        }
+    }
+
+    #[test]
+    fn top_down_points_the_tool_down_at_its_yaw() {
+        for yaw in [-1.5, 0.0, 0.7, 3.0] {
+            let r = top_down(yaw);
+            assert!(((r * Vector3::z()).z + 1.0).abs() < 1e-12);
+            let x = r * Vector3::x();
+            assert!((x.y.atan2(x.x) - yaw).abs() < 1e-12);
+        }
+    }
+}

@@ -57,6 +57,11 @@
 //! component is at most 2.5 cm (FurnitureBench's `scale_scripted_action`); rotation the rot6d
 //! of `R_tcpᵀ·R_target` with the angle clipped to 20°; gripper +1 close, −1 open. Clean (no
 //! noise): a deterministic function of the newest observation.
+//!
+//! Over seeds 0–199 it screws the leg home in all 200 episodes, in 575 steps on average (time
+//! limit 700; `examples/furniture_expert.rs`). The clipped actions and FurnitureBench's OSC
+//! gains bound the tool to about 6 mm and 3–4° per 0.05 s step, so most of an episode is
+//! travel and turning.
 
 pub mod non_markovian;
 

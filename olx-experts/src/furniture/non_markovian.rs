@@ -40,6 +40,25 @@
 //! and switching one injection off does not change the others' draws. Actions are the clean
 //! actions toward the (offset, maneuvered) targets. Call [`Expert::act`] exactly once per
 //! control step. Run it with the env's 900-step cap (FurnitureBench's non-Markovian timeout).
+//!
+//! Over seeds 0–199 it screws the leg home in 194 episodes (97.0%, Wilson 93.6–98.6%), in 815
+//! steps on average against the Markovian 575; the six failures all ran out of the 900 steps
+//! (`examples/furniture_expert.rs --non-markovian`).
+//!
+//! ```
+//! use olx_core::env::Env;
+//! use olx_experts::furniture::{NonMarkovianOneLegConfig, NonMarkovianOneLegExpert};
+//! use olx_experts::Expert;
+//! use olx_tasks::furniture::FurnitureOneLeg;
+//!
+//! let mut env = FurnitureOneLeg::new()?;
+//! let mut expert = NonMarkovianOneLegExpert::new(NonMarkovianOneLegConfig::default())?;
+//! expert.reset(7); // draws this episode's latent plan and streams
+//! let obs = vec![env.reset(7)?];
+//! let action = expert.act(&obs);
+//! assert!(env.spec().action.contains(&action));
+//! # Ok::<(), Box<dyn std::error::Error>>(())
+//! ```
 
 use super::{MarkovianOneLegExpert, OneLegPhase, OneLegTarget, OneLegView};
 use crate::expert::{latent_rng, Expert};

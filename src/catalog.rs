@@ -1,7 +1,8 @@
 //! The tasks and experts that configs and the `olx` CLI name, and what each task feeds a
 //! policy.
 //!
-//! A [`TaskName`] (`"pusht-m"`, `"pusht-d"`, `"gear-insertion"` in TOML) gives the
+//! A [`TaskName`] (`"pusht-m"`, `"pusht-d"`, `"gear-insertion"`, `"furniture-one-leg"` in
+//! TOML) gives the
 //! environment ([`TaskEnv`]), the dataset keys demos are written under
 //! ([`TaskName::obs_keys`]) and the matching [`PolicyInputs`], so that the features a policy
 //! is trained on and the features it is evaluated on come from one definition. An
@@ -29,12 +30,15 @@
 use crate::eval::{ObsField, PolicyInputs};
 use olx_core::env::{Env, EnvError, EnvSpec, EnvState, Observation, Step};
 use olx_core::mj::Model;
+use olx_experts::furniture::non_markovian::NonMarkovianOneLegConfig;
+use olx_experts::furniture::{MarkovianOneLegExpert, NonMarkovianOneLegExpert};
 use olx_experts::gear::non_markovian::NonMarkovianGearConfig;
 use olx_experts::gear::{MarkovianGearExpert, NonMarkovianGearExpert};
 use olx_experts::pusht::non_markovian::NonMarkovianConfigError;
 use olx_experts::pusht::{MarkovianPushExpert, NonMarkovianConfig, NonMarkovianPushExpert};
 use olx_experts::Expert;
-use olx_tasks::gear::{self, GearConfig, GearImages, GearInsertion};
+use olx_tasks::furniture::{self, FurnitureOneLeg, OneLegConfig};
+use olx_tasks::gear::{self, GearConfig, GearInsertion};
 use olx_tasks::pusht::{self, ImageObsConfig, PushT, PushTConfig, Variant};
 use serde::de::DeserializeOwned;
 use serde::{Deserialize, Serialize};
@@ -55,10 +59,20 @@ pub enum TaskName {
     /// delta-pose + gripper actions at 30 Hz, OSC in the loop, 400 steps.
     #[serde(rename = "gear-insertion")]
     GearInsertion,
+    /// FurnitureSimOneLeg (FurnitureBench-like): a Panda pushes the table top into its
+    /// fixture, inserts the leg and screws it in; 10-D delta-pose (rot6d) + gripper actions,
+    /// 0.05 s steps, OSC in the loop, 700 steps (900 for non-Markovian demos).
+    #[serde(rename = "furniture-one-leg")]
+    FurnitureOneLeg,
 }
 
 /// Every task name, in the order `--help` lists them.
-pub const TASKS: [TaskName; 3] = [TaskName::PushTM, TaskName::PushTD, TaskName::GearInsertion];
+pub const TASKS: [TaskName; 4] = [
+    TaskName::PushTM,
+    TaskName::PushTD,
+    TaskName::GearInsertion,
+    TaskName::FurnitureOneLeg,
+];
 
 /// The environment of a task: one of the scene types, behind one [`Env`] implementation.
 #[derive(Debug)]
@@ -67,6 +81,8 @@ pub enum TaskEnv {
     PushT(Box<PushT>),
     /// GearInsertion.
     Gear(Box<GearInsertion>),
+    /// FurnitureSimOneLeg.
+    Furniture(Box<FurnitureOneLeg>),
 }
 
 impl TaskEnv {
@@ -74,7 +90,7 @@ impl TaskEnv {
     pub fn as_pusht(&self) -> Option<&PushT> {
         match self {
             Self::PushT(e) => Some(e.as_ref()),
-            Self::Gear(_) => None,
+            _ => None,
         }
     }
 
@@ -82,7 +98,15 @@ impl TaskEnv {
     pub fn as_gear(&self) -> Option<&GearInsertion> {
         match self {
             Self::Gear(e) => Some(e.as_ref()),
-            Self::PushT(_) => None,
+            _ => None,
+        }
+    }
+
+    /// The FurnitureSimOneLeg env, if this is one.
+    pub fn as_furniture(&self) -> Option<&FurnitureOneLeg> {
+        match self {
+            Self::Furniture(e) => Some(e.as_ref()),
+            _ => None,
         }
     }
 
@@ -90,6 +114,7 @@ impl TaskEnv {
         match self {
             Self::PushT(e) => e.as_ref(),
             Self::Gear(e) => e.as_ref(),
+            Self::Furniture(e) => e.as_ref(),
         }
     }
 
@@ -97,6 +122,7 @@ impl TaskEnv {
         match self {
             Self::PushT(e) => e.as_mut(),
             Self::Gear(e) => e.as_mut(),
+            Self::Furniture(e) => e.as_mut(),
         }
     }
 }
@@ -152,15 +178,18 @@ impl TaskName {
             Self::PushTM => "pusht-m",
             Self::PushTD => "pusht-d",
             Self::GearInsertion => "gear-insertion",
+            Self::FurnitureOneLeg => "furniture-one-leg",
         }
     }
 
-    /// The name plots and tables show (`"Push-T (M)"`, `"Push-T (D)"`, `"GearInsertion"`).
+    /// The name plots and tables show (`"Push-T (M)"`, `"Push-T (D)"`, `"GearInsertion"`,
+    /// `"FurnitureSimOneLeg"`).
     pub fn title(self) -> &'static str {
         match self {
             Self::PushTM => "Push-T (M)",
             Self::PushTD => "Push-T (D)",
             Self::GearInsertion => "GearInsertion",
+            Self::FurnitureOneLeg => "FurnitureSimOneLeg",
         }
     }
 
@@ -169,7 +198,7 @@ impl TaskName {
         match self {
             Self::PushTM => Some(Variant::M),
             Self::PushTD => Some(Variant::D),
-            Self::GearInsertion => None,
+            Self::GearInsertion | Self::FurnitureOneLeg => None,
         }
     }
 
@@ -178,12 +207,22 @@ impl TaskName {
         self.variant().map(PushTConfig::of)
     }
 
-    /// The camera rollout videos show by default (`"overhead"` for Push-T, `"front"` for
-    /// GearInsertion).
+    /// The camera rollout videos show by default (`"overhead"` for Push-T, `"front"` for the
+    /// Panda scenes).
     pub fn video_camera(self) -> &'static str {
         match self {
             Self::PushTM | Self::PushTD => "overhead",
-            Self::GearInsertion => "front",
+            Self::GearInsertion | Self::FurnitureOneLeg => "front",
+        }
+    }
+
+    /// The time limit of `expert`'s demos when it differs from the task's own (`None`): 900
+    /// steps for the non-Markovian FurnitureSimOneLeg expert, FurnitureBench's cap for that
+    /// data (its episodes are longer; evaluation keeps the task's 700).
+    pub fn demo_max_steps(self, expert: ExpertName) -> Option<usize> {
+        match (self, expert) {
+            (Self::FurnitureOneLeg, ExpertName::NonMarkovian) => Some(900),
+            _ => None,
         }
     }
 
@@ -196,27 +235,50 @@ impl TaskName {
     /// [`TaskName::make_env`] with camera images in every observation (`None`: state only).
     /// Errors also for an unknown camera or size, or without the `render` feature.
     pub fn make_env_with_images(self, images: Option<ImageObsConfig>) -> Result<TaskEnv, EnvError> {
-        match self.pusht_config() {
-            Some(mut config) => {
-                static MODEL: OnceLock<Result<Arc<Model>, olx_core::mj::Error>> = OnceLock::new();
+        self.make_env_with(images, None)
+    }
+
+    /// A fresh environment with camera images (`None`: state only) and a time limit in
+    /// control steps (`None`: the task's). Errors as [`TaskName::make_env_with_images`], and
+    /// for a zero time limit.
+    pub fn make_env_with(
+        self,
+        images: Option<ImageObsConfig>,
+        max_steps: Option<usize>,
+    ) -> Result<TaskEnv, EnvError> {
+        type Shared = OnceLock<Result<Arc<Model>, olx_core::mj::Error>>;
+        match self {
+            Self::PushTM | Self::PushTD => {
+                static MODEL: Shared = OnceLock::new();
                 let model = MODEL.get_or_init(pusht::load_model).clone()?;
+                let mut config = self.pusht_config().expect("a Push-T task");
                 config.images = images;
+                config.max_steps = max_steps.unwrap_or(config.max_steps);
                 Ok(TaskEnv::PushT(Box::new(PushT::with_model(config, model)?)))
             }
-            None => {
-                static MODEL: OnceLock<Result<Arc<Model>, olx_core::mj::Error>> = OnceLock::new();
+            Self::GearInsertion => {
+                static MODEL: Shared = OnceLock::new();
                 let model = MODEL.get_or_init(gear::load_model).clone()?;
+                let default = GearConfig::default();
                 let config = GearConfig {
-                    images: images.map(|im| GearImages {
-                        width: im.width,
-                        height: im.height,
-                        cameras: im.cameras,
-                    }),
-                    ..GearConfig::default()
+                    images,
+                    max_steps: max_steps.unwrap_or(default.max_steps),
+                    ..default
                 };
-                Ok(TaskEnv::Gear(Box::new(GearInsertion::with_model(
-                    config, model,
-                )?)))
+                let env = GearInsertion::with_model(config, model)?;
+                Ok(TaskEnv::Gear(Box::new(env)))
+            }
+            Self::FurnitureOneLeg => {
+                static MODEL: Shared = OnceLock::new();
+                let model = MODEL.get_or_init(furniture::load_model).clone()?;
+                let default = OneLegConfig::default();
+                let config = OneLegConfig {
+                    images,
+                    max_steps: max_steps.unwrap_or(default.max_steps),
+                    ..default
+                };
+                let env = FurnitureOneLeg::with_model(config, model)?;
+                Ok(TaskEnv::Furniture(Box::new(env)))
             }
         }
     }
@@ -226,6 +288,9 @@ impl TaskName {
     /// 4). GearInsertion: `robot_state` (end-effector position, quaternion w-x-y-z, the two
     /// finger positions; 9) and `gear_state` (large gear position and quaternion, shaft foot,
     /// medium gear yaw; 11), the env's `proprio` and `privileged` vectors.
+    /// FurnitureSimOneLeg: `robot_state` (FurnitureBench's 16-D: end-effector position, rot6d,
+    /// linear and angular velocity, gripper width) and `parts_poses` (leg then table-top
+    /// pose; 14).
     pub fn obs_keys(self) -> Vec<ObsKey> {
         let key = |name, field, dim| ObsKey { name, field, dim };
         match self {
@@ -237,6 +302,10 @@ impl TaskName {
                 key("robot_state", ObsField::Proprio, 9),
                 key("gear_state", ObsField::Privileged, 11),
             ],
+            Self::FurnitureOneLeg => vec![
+                key("robot_state", ObsField::Proprio, 16),
+                key("parts_poses", ObsField::Privileged, 14),
+            ],
         }
     }
 
@@ -245,11 +314,13 @@ impl TaskName {
         "action"
     }
 
-    /// Action width (Push-T 2: x, y; GearInsertion 7: delta pose and gripper).
+    /// Action width (Push-T 2: x, y; GearInsertion 7: delta pose and gripper;
+    /// FurnitureSimOneLeg 10: delta position, rot6d, gripper).
     pub fn action_dim(self) -> usize {
         match self {
             Self::PushTM | Self::PushTD => 2,
             Self::GearInsertion => 7,
+            Self::FurnitureOneLeg => 10,
         }
     }
 
@@ -298,7 +369,8 @@ pub enum ExpertName {
     Markovian,
     /// The Markovian expert with injected hidden state (latent plan, sticky transitions,
     /// latent-count alignment maneuvers, idle pauses; see
-    /// [`olx_experts::pusht::NonMarkovianConfig`] and [`NonMarkovianGearConfig`]).
+    /// [`olx_experts::pusht::NonMarkovianConfig`], [`NonMarkovianGearConfig`] and
+    /// [`NonMarkovianOneLegConfig`]).
     NonMarkovian,
 }
 
@@ -308,7 +380,7 @@ pub const EXPERTS: [ExpertName; 2] = [ExpertName::Markovian, ExpertName::NonMark
 /// A config's `[non_markovian]` table: the injections of the non-Markovian expert of the
 /// config's task, kept as written and read as that task's own config when the expert is
 /// built ([`NonMarkovianConfig`] for Push-T, [`NonMarkovianGearConfig`] for
-/// GearInsertion), so an unknown key is an error that names it. Empty (the default): the
+/// GearInsertion, [`NonMarkovianOneLegConfig`] for FurnitureSimOneLeg), so an unknown key is an error that names it. Empty (the default): the
 /// expert's default injections.
 ///
 /// ```
@@ -389,17 +461,30 @@ impl ExpertName {
         task: TaskName,
         injections: &Injections,
     ) -> Result<TaskExpert, ExpertConfigError> {
-        Ok(match (self, task.pusht_config()) {
-            (Self::Markovian, Some(config)) => {
-                TaskExpert::PushMarkovian(Box::new(MarkovianPushExpert::new(config)))
+        let nm = matches!(self, Self::NonMarkovian);
+        Ok(match task {
+            TaskName::PushTM | TaskName::PushTD => {
+                let config = task.pusht_config().expect("a Push-T task");
+                if nm {
+                    let injections = injections.parse::<NonMarkovianConfig>(task)?;
+                    TaskExpert::PushNonMarkovian(Box::new(NonMarkovianPushExpert::new(
+                        config, injections,
+                    )?))
+                } else {
+                    TaskExpert::PushMarkovian(Box::new(MarkovianPushExpert::new(config)))
+                }
             }
-            (Self::NonMarkovian, Some(config)) => TaskExpert::PushNonMarkovian(Box::new(
-                NonMarkovianPushExpert::new(config, injections.parse::<NonMarkovianConfig>(task)?)?,
-            )),
-            (Self::Markovian, None) => TaskExpert::GearMarkovian(Box::default()),
-            (Self::NonMarkovian, None) => TaskExpert::GearNonMarkovian(Box::new(
+            TaskName::GearInsertion if nm => TaskExpert::GearNonMarkovian(Box::new(
                 NonMarkovianGearExpert::new(injections.parse::<NonMarkovianGearConfig>(task)?)?,
             )),
+            TaskName::GearInsertion => TaskExpert::GearMarkovian(Box::default()),
+            TaskName::FurnitureOneLeg if nm => {
+                let injections = injections.parse::<NonMarkovianOneLegConfig>(task)?;
+                TaskExpert::OneLegNonMarkovian(Box::new(NonMarkovianOneLegExpert::new(injections)?))
+            }
+            TaskName::FurnitureOneLeg => {
+                TaskExpert::OneLegMarkovian(Box::new(MarkovianOneLegExpert::new()))
+            }
         })
     }
 }
@@ -435,6 +520,10 @@ pub enum TaskExpert {
     GearMarkovian(Box<MarkovianGearExpert>),
     /// The non-Markovian GearInsertion expert.
     GearNonMarkovian(Box<NonMarkovianGearExpert>),
+    /// The Markovian FurnitureSimOneLeg state machine.
+    OneLegMarkovian(Box<MarkovianOneLegExpert>),
+    /// The non-Markovian FurnitureSimOneLeg expert.
+    OneLegNonMarkovian(Box<NonMarkovianOneLegExpert>),
 }
 
 impl TaskExpert {
@@ -442,9 +531,12 @@ impl TaskExpert {
     /// injections of a non-Markovian expert; `{}` for a Markovian one).
     pub fn config_json(&self) -> serde_json::Value {
         match self {
-            Self::PushMarkovian(_) | Self::GearMarkovian(_) => serde_json::json!({}),
+            Self::PushMarkovian(_) | Self::GearMarkovian(_) | Self::OneLegMarkovian(_) => {
+                serde_json::json!({})
+            }
             Self::PushNonMarkovian(e) => serde_json::to_value(e.config()).unwrap_or_default(),
             Self::GearNonMarkovian(e) => serde_json::to_value(e.config()).unwrap_or_default(),
+            Self::OneLegNonMarkovian(e) => serde_json::to_value(e.config()).unwrap_or_default(),
         }
     }
 
@@ -454,6 +546,8 @@ impl TaskExpert {
             Self::PushNonMarkovian(e) => e.as_mut(),
             Self::GearMarkovian(e) => e.as_mut(),
             Self::GearNonMarkovian(e) => e.as_mut(),
+            Self::OneLegMarkovian(e) => e.as_mut(),
+            Self::OneLegNonMarkovian(e) => e.as_mut(),
         }
     }
 }
@@ -485,7 +579,8 @@ mod tests {
         }
         let e = "pusht-x".parse::<TaskName>().unwrap_err();
         assert!(
-            e.to_string().contains("pusht-m, pusht-d, gear-insertion"),
+            e.to_string()
+                .contains("pusht-m, pusht-d, gear-insertion, furniture-one-leg"),
             "{e}"
         );
         let e = "greedy".parse::<ExpertName>().unwrap_err();

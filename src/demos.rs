@@ -367,7 +367,10 @@ fn write_store(cfg: &DemosConfig, path: &Path) -> Result<(usize, usize), DemosEr
             .collect();
         let batch = olx_experts::demos::generate_with(
             &seeds,
-            || cfg.task.make_env(),
+            || {
+                cfg.task
+                    .make_env_with(None, cfg.task.demo_max_steps(cfg.expert))
+            },
             || prototype.clone(),
             cfg.noise.as_ref(),
         )?;

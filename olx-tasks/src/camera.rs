@@ -19,6 +19,62 @@
 
 use olx_core::env::{ArraySpec, CameraFrame, EnvError};
 use olx_core::mj::{self, CameraId, Data, Model};
+use serde::{Deserialize, Serialize};
+
+/// Which cameras an observation renders, and at what size: the `images` setting of every
+/// scene. Every field has a serde default, so `images = {}` in a TOML config asks for the
+/// scene's laptop preset, 96 × 96 from its default cameras.
+///
+/// ```
+/// use olx_tasks::camera::ImageObsConfig;
+///
+/// let preset = ImageObsConfig::default();
+/// assert_eq!(preset.resolved_cameras(&["front", "wrist"]), ["front", "wrist"]);
+/// let one = ImageObsConfig::new(64, 48, &["wrist"]);
+/// assert_eq!(one.resolved_cameras(&["front", "wrist"]), ["wrist"]);
+/// ```
+#[derive(Debug, Clone, PartialEq, Eq, Serialize, Deserialize)]
+#[serde(default)]
+pub struct ImageObsConfig {
+    /// Image width in pixels (at most the model's offscreen width, 640 in olx's scenes).
+    pub width: u32,
+    /// Image height in pixels (at most the model's offscreen height, 480).
+    pub height: u32,
+    /// MJCF camera names, in the order of `Observation::images`; empty (the default): the
+    /// scene's default cameras (each scene's docs list them).
+    pub cameras: Vec<String>,
+}
+
+impl Default for ImageObsConfig {
+    /// The laptop preset: 96 × 96 from the scene's default cameras.
+    fn default() -> Self {
+        Self {
+            width: 96,
+            height: 96,
+            cameras: Vec::new(),
+        }
+    }
+}
+
+impl ImageObsConfig {
+    /// `width` × `height` images from `cameras` (MJCF names, in observation order).
+    pub fn new(width: u32, height: u32, cameras: &[&str]) -> Self {
+        Self {
+            width,
+            height,
+            cameras: cameras.iter().map(|c| c.to_string()).collect(),
+        }
+    }
+
+    /// The cameras to render: `cameras`, or `defaults` when it is empty.
+    pub fn resolved_cameras(&self, defaults: &[&str]) -> Vec<String> {
+        if self.cameras.is_empty() {
+            defaults.iter().map(|c| c.to_string()).collect()
+        } else {
+            self.cameras.clone()
+        }
+    }
+}
 
 /// Name of the observation spec of `camera`'s images: `"<camera>_image"`.
 pub fn image_spec_name(camera: &str) -> String {
@@ -48,6 +104,18 @@ fn camera_names(model: &Model) -> String {
 }
 
 impl CameraRig {
+    /// [`CameraRig::new`] for an image config, its empty camera list meaning
+    /// `default_cameras`. Errors as [`CameraRig::new`].
+    pub fn from_config(
+        what: &str,
+        model: &Model,
+        config: &ImageObsConfig,
+        default_cameras: &[&str],
+    ) -> Result<Self, EnvError> {
+        let cameras = config.resolved_cameras(default_cameras);
+        Self::new(what, model, config.width, config.height, &cameras)
+    }
+
     /// Resolves `cameras` (MJCF camera names, in observation order) of `model` for
     /// `width` x `height` images (pixels).
     ///

@@ -2,13 +2,13 @@
 //! the error without the `render` feature.
 
 use olx_core::env::EnvError;
-use olx_tasks::furniture::{load_model, FurnitureOneLeg, OneLegConfig, OneLegImages};
+use olx_tasks::furniture::{load_model, FurnitureOneLeg, ImageObsConfig, OneLegConfig};
 
-fn small() -> OneLegImages {
-    OneLegImages {
+fn small() -> ImageObsConfig {
+    ImageObsConfig {
         width: 64,
         height: 48,
-        ..OneLegImages::default()
+        ..ImageObsConfig::default()
     }
 }
 
@@ -27,7 +27,7 @@ fn images_without_the_render_feature_are_an_error() {
 
 #[test]
 fn unknown_camera_is_rejected_at_construction() {
-    let cfg = OneLegConfig::default().with_images(OneLegImages {
+    let cfg = OneLegConfig::default().with_images(ImageObsConfig {
         cameras: vec!["overhead".into()],
         ..small()
     });

@@ -2,13 +2,13 @@
 //! without the `render` feature.
 
 use olx_core::env::EnvError;
-use olx_tasks::gear::{load_model, GearConfig, GearImages, GearInsertion};
+use olx_tasks::gear::{load_model, GearConfig, GearInsertion, ImageObsConfig};
 
-fn small() -> GearImages {
-    GearImages {
+fn small() -> ImageObsConfig {
+    ImageObsConfig {
         width: 64,
         height: 48,
-        ..GearImages::default()
+        ..ImageObsConfig::default()
     }
 }
 
@@ -27,7 +27,7 @@ fn images_without_the_render_feature_are_an_error() {
 
 #[test]
 fn unknown_camera_is_rejected_at_construction() {
-    let cfg = GearConfig::default().with_images(GearImages {
+    let cfg = GearConfig::default().with_images(ImageObsConfig {
         cameras: vec!["overhead".into()],
         ..small()
     });

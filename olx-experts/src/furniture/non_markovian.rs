@@ -79,7 +79,7 @@ const CLIP_SIGMAS: f64 = 2.0;
 
 /// The latent plan: per-episode waypoint offsets (m, rad).
 #[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
-#[serde(default)]
+#[serde(default, deny_unknown_fields)]
 pub struct OneLegLatentPlanConfig {
     /// Whether the injection is on.
     pub enabled: bool,
@@ -107,7 +107,7 @@ impl Default for OneLegLatentPlanConfig {
 
 /// Sticky transitions: extra steps `U{min..=max}` in the old phase (FurnitureBench's ranges).
 #[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
-#[serde(default)]
+#[serde(default, deny_unknown_fields)]
 pub struct OneLegStickyConfig {
     /// Whether the injection is on.
     pub enabled: bool,
@@ -144,7 +144,7 @@ impl Default for OneLegStickyConfig {
 
 /// Latent-count alignment maneuvers (counts in control steps, lengths in m).
 #[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
-#[serde(default)]
+#[serde(default, deny_unknown_fields)]
 pub struct OneLegAlignmentConfig {
     /// Whether the injection is on.
     pub enabled: bool,
@@ -202,7 +202,7 @@ impl Default for OneLegAlignmentConfig {
 
 /// The non-Markovian injections (see the module docs). `Default`: all on.
 #[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
-#[serde(default)]
+#[serde(default, deny_unknown_fields)]
 pub struct NonMarkovianOneLegConfig {
     /// Per-episode waypoint offsets.
     pub latent_plan: OneLegLatentPlanConfig,

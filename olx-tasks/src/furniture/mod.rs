@@ -58,6 +58,7 @@ pub use screw::{ScrewConfig, ThreadState};
 pub use task::{OneLegStart, OneLegTask, PartPose, ResetRanges};
 
 use crate::camera::CameraRig;
+pub use crate::camera::ImageObsConfig;
 
 use olx_core::control::nalgebra::{UnitQuaternion, Vector3};
 use olx_core::control::{Arm, ControlError, Osc, OscConfig, OscTarget, Pose};
@@ -119,29 +120,9 @@ pub fn still(g: f64) -> [f64; 10] {
     [0.0, 0.0, 0.0, 1.0, 0.0, 0.0, 0.0, 1.0, 0.0, g]
 }
 
-/// Which cameras an observation renders, and at what size. The MJCF's cameras are `front`
-/// (FurnitureBench's front camera) and `wrist` (on the hand).
-#[derive(Debug, Clone, PartialEq, Eq, Serialize, Deserialize)]
-#[serde(default)]
-pub struct OneLegImages {
-    /// Image width in pixels (at most 640).
-    pub width: u32,
-    /// Image height in pixels (at most 480).
-    pub height: u32,
-    /// MJCF camera names, in the order of `Observation::images`.
-    pub cameras: Vec<String>,
-}
-
-impl Default for OneLegImages {
-    /// The laptop preset: 96 × 96, `wrist` then `front` (FurnitureBench's color_image1, 2).
-    fn default() -> Self {
-        Self {
-            width: 96,
-            height: 96,
-            cameras: vec!["wrist".into(), "front".into()],
-        }
-    }
-}
+/// The cameras of [`ImageObsConfig::default`]'s laptop preset, in observation order: the
+/// MJCF's `wrist` (on the hand) then `front` (FurnitureBench's color_image1, 2).
+pub const DEFAULT_CAMERAS: [&str; 2] = ["wrist", "front"];
 
 /// Timing, action limits, controllers, the thread coupling and reset ranges. Lengths in m.
 #[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
@@ -171,7 +152,7 @@ pub struct OneLegConfig {
     pub screw: ScrewConfig,
     /// Camera images in every observation (needs the `render` feature); `None` (the default)
     /// for state-only observations.
-    pub images: Option<OneLegImages>,
+    pub images: Option<ImageObsConfig>,
 }
 
 impl Default for OneLegConfig {
@@ -196,7 +177,7 @@ impl Default for OneLegConfig {
 
 impl OneLegConfig {
     /// The same config with image observations `images` (builder style).
-    pub fn with_images(mut self, images: OneLegImages) -> Self {
+    pub fn with_images(mut self, images: ImageObsConfig) -> Self {
         self.images = Some(images);
         self
     }
@@ -313,12 +294,11 @@ impl FurnitureOneLeg {
         };
         model.key("reset")?;
         let cameras = match &config.images {
-            Some(im) => Some(CameraRig::new(
+            Some(im) => Some(CameraRig::from_config(
                 "OneLegConfig.images",
                 &model,
-                im.width,
-                im.height,
-                &im.cameras,
+                im,
+                &DEFAULT_CAMERAS,
             )?),
             None => None,
         };

@@ -49,6 +49,7 @@ pub mod task;
 pub use task::{GearStart, GearTask, ResetRanges};
 
 use crate::camera::CameraRig;
+pub use crate::camera::ImageObsConfig;
 
 use olx_core::control::{Arm, ControlError, ControlLog, Osc, OscConfig, OscTarget, Pose};
 use olx_core::env::{ArraySpec, Env, EnvError, EnvSpec, EnvState, Observation, Step};
@@ -97,29 +98,10 @@ pub fn load_model() -> Result<Arc<Model>, mj::Error> {
     Ok(Arc::new(Model::from_xml_str(&scene_xml()?, None)?))
 }
 
-/// Which cameras a GearInsertion observation renders, and at what size. The MJCF's cameras
-/// are `front`, `rear_left` (IsaacLab's two scene cameras) and `wrist` (on the hand).
-#[derive(Debug, Clone, PartialEq, Eq, Serialize, Deserialize)]
-#[serde(default)]
-pub struct GearImages {
-    /// Image width in pixels (at most 640).
-    pub width: u32,
-    /// Image height in pixels (at most 480).
-    pub height: u32,
-    /// MJCF camera names, in the order of `Observation::images`.
-    pub cameras: Vec<String>,
-}
-
-impl Default for GearImages {
-    /// The laptop preset: 96 × 96, all three cameras (`front`, `wrist`, `rear_left`).
-    fn default() -> Self {
-        Self {
-            width: 96,
-            height: 96,
-            cameras: vec!["front".into(), "wrist".into(), "rear_left".into()],
-        }
-    }
-}
+/// The cameras of [`ImageObsConfig::default`]'s laptop preset, in observation order: the
+/// MJCF's `front`, `wrist` (on the hand) and `rear_left` (IsaacLab's two scene cameras and
+/// the wrist).
+pub const DEFAULT_CAMERAS: [&str; 3] = ["front", "wrist", "rear_left"];
 
 /// Timing, action scaling, controllers and reset ranges of the env. Lengths in m.
 #[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
@@ -143,7 +125,7 @@ pub struct GearConfig {
     pub grip_damping: f64,
     /// Camera images in every observation (needs olx-tasks' `render` feature); `None` (the
     /// default) for state-only observations.
-    pub images: Option<GearImages>,
+    pub images: Option<ImageObsConfig>,
 }
 
 impl Default for GearConfig {
@@ -164,7 +146,7 @@ impl Default for GearConfig {
 
 impl GearConfig {
     /// The same config with image observations `images` (builder style).
-    pub fn with_images(mut self, images: GearImages) -> Self {
+    pub fn with_images(mut self, images: ImageObsConfig) -> Self {
         self.images = Some(images);
         self
     }
@@ -297,12 +279,11 @@ impl GearInsertion {
         };
         model.key("ready")?;
         let cameras = match &config.images {
-            Some(im) => Some(CameraRig::new(
+            Some(im) => Some(CameraRig::from_config(
                 "GearConfig.images",
                 &model,
-                im.width,
-                im.height,
-                &im.cameras,
+                im,
+                &DEFAULT_CAMERAS,
             )?),
             None => None,
         };

@@ -32,7 +32,7 @@ pub mod overlap;
 pub mod task;
 
 pub use geometry::Pose2;
-pub use task::{ImageObsConfig, PushTConfig, PushTTask, Variant};
+pub use task::{ImageObsConfig, PushTConfig, PushTTask, Variant, DEFAULT_CAMERAS};
 
 use crate::camera::CameraRig;
 
@@ -139,12 +139,11 @@ impl PushT {
             Variant::D => ArraySpec::new("action", workspace[0].to_vec(), workspace[1].to_vec())?,
         };
         let cameras = match &config.images {
-            Some(im) => Some(CameraRig::new(
+            Some(im) => Some(CameraRig::from_config(
                 "PushTConfig.images",
                 &model,
-                im.width,
-                im.height,
-                &im.cameras,
+                im,
+                &DEFAULT_CAMERAS,
             )?),
             None => None,
         };

@@ -3,6 +3,7 @@
 
 use super::geometry::{tee_distance, tee_vertices, Pose2, PUSHER_RADIUS};
 use super::overlap::OverlapRaster;
+pub use crate::camera::ImageObsConfig;
 use rand::{RngExt, SeedableRng};
 use rand_chacha::ChaCha8Rng;
 use serde::{Deserialize, Serialize};
@@ -48,32 +49,10 @@ pub struct PushTConfig {
     pub images: Option<ImageObsConfig>,
 }
 
-/// Which cameras a Push-T observation renders, and at what size.
-///
-/// The paper's Push-T policies see an overhead view and a pusher-mounted view; the MJCF's
-/// cameras are `overhead`, `front` and `wrist` (on the pusher). Every field has a serde
-/// default, so `images = {}` in a TOML config asks for the laptop preset.
-#[derive(Debug, Clone, PartialEq, Eq, Serialize, Deserialize)]
-#[serde(default)]
-pub struct ImageObsConfig {
-    /// Image width in pixels (at most the model's offscreen width, 640).
-    pub width: u32,
-    /// Image height in pixels (at most the model's offscreen height, 480).
-    pub height: u32,
-    /// MJCF camera names, in the order of `Observation::images`.
-    pub cameras: Vec<String>,
-}
-
-impl Default for ImageObsConfig {
-    /// The laptop preset: 96 x 96, cameras `overhead` and `wrist`.
-    fn default() -> Self {
-        Self {
-            width: 96,
-            height: 96,
-            cameras: vec!["overhead".into(), "wrist".into()],
-        }
-    }
-}
+/// The cameras of [`ImageObsConfig::default`]'s laptop preset, in observation order: the
+/// MJCF's `overhead` and `wrist` (on the pusher; the paper's two Push-T views). The model
+/// also has `front`.
+pub const DEFAULT_CAMERAS: [&str; 2] = ["overhead", "wrist"];
 
 impl PushTConfig {
     /// ManiSkill's Planar-PushT numbers: goal (−0.156, −0.1) at yaw 300°, pusher start

@@ -10,4 +10,5 @@
 
 pub mod camera;
 pub mod gear;
+pub mod kitchen;
 pub mod pusht;

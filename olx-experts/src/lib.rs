@@ -20,6 +20,7 @@
 pub mod demos;
 pub mod expert;
 pub mod gear;
+pub mod kitchen;
 pub mod noise;
 pub mod pusht;
 pub mod rollout;

@@ -1,0 +1,166 @@
+//! Success rates of the Markovian Kitchen expert, per subtask alone and chained over seeded
+//! plans, with the env's default observation noise.
+//!
+//! ```text
+//! cargo run --release -p olx-experts --example kitchen_expert -- [WHAT] [EPISODES] [STEPS] [-v]
+//! ```
+//! `WHAT` is a subtask name (`microwave`, `kettle`, `slide`, `light`, `topknob`, `bottomknob`,
+//! `hinge`), `all` (each subtask alone; the default) or `chain` (the seeded 4-subtask plans).
+//! Alone, an episode succeeds when the subtask is done and the arm is back home (the stage
+//! advances) within `STEPS` (default 200); chained, when the env's success test holds within
+//! `STEPS` (default 280). `-v` prints each episode's phases.
+
+use olx_core::env::Env;
+use olx_core::stats::{wilson_interval, Z_95};
+use olx_experts::kitchen::KitchenExpert;
+use olx_experts::Expert;
+use olx_tasks::kitchen::{load_model, Kitchen, KitchenConfig, Plan, Subtask};
+
+fn alone(task: Subtask, episodes: u64, steps: usize, verbose: bool) {
+    let model = load_model().unwrap();
+    let config = KitchenConfig {
+        max_steps: steps,
+        end_on_success: false,
+        ..KitchenConfig::default()
+    };
+    let mut env = Kitchen::with_model(config, model.clone()).unwrap();
+    let mut expert = KitchenExpert::new(&model).unwrap();
+    let (mut wins, mut oscillations, mut total_steps) = (0u64, 0u64, 0usize);
+    for seed in 0..episodes {
+        let home = {
+            env.reset(seed).unwrap();
+            env.data().qpos().to_vec()
+        };
+        let others: Vec<Subtask> = Subtask::ALL.into_iter().filter(|t| *t != task).collect();
+        let plan = Plan::new([task, others[0], others[1], others[2]]).unwrap();
+        let mut history = vec![env.reset_with(seed, plan, &home).unwrap()];
+        expert.reset(seed);
+        let mut won = false;
+        let mut n = 0;
+        while n < steps {
+            let a = expert.act(&history[history.len().saturating_sub(2)..]);
+            if std::env::var_os("KITCHEN_TRACE").is_some() {
+                let sc = expert.scene(history.last().unwrap()).unwrap();
+                let h = sc.handle(task);
+                println!(
+                    "    {n:3} {:?} ee {:.3} {:.3} {:.3} h {:.3} {:.3} {:.3} w {:.3} q {:.3} a {:.2?}",
+                    expert.phase(&sc).1, sc.ee_pos.x, sc.ee_pos.y, sc.ee_pos.z, h.x, h.y, h.z,
+                    sc.width(), olx_experts::kitchen::fsm::progress(task, &sc.q), a
+                );
+            }
+            let s = env.step(&a).unwrap();
+            n += 1;
+            if s.failure.is_some() {
+                println!("  seed {seed}: failure {:?}", s.failure);
+                break;
+            }
+            history.push(s.obs);
+            if env.current_subtask() != Some(task) {
+                won = true;
+                break;
+            }
+            if s.done {
+                break;
+            }
+        }
+        wins += u64::from(won);
+        oscillations += u64::from(expert.oscillated());
+        total_steps += n;
+        if verbose || !won {
+            let done = task.is_done(env.data().qpos());
+            println!(
+                "  seed {seed}: {} in {n} steps (done {done}, distance {:.3}), oscillated {}, phases {:?}",
+                if won { "ok" } else { "FAILED" },
+                task.distance(env.data().qpos()),
+                expert.oscillated(),
+                expert.visited().iter().map(|v| v.1).collect::<Vec<_>>()
+            );
+        }
+    }
+    let ci = wilson_interval(wins, episodes, Z_95);
+    let (lo, hi) = (ci.low, ci.high);
+    println!(
+        "{:<10} alone: {wins}/{episodes} = {:.1}% (95% CI {:.1}–{:.1}%), oscillated {oscillations}, \
+         mean {:.0} steps",
+        task.name(),
+        100.0 * wins as f64 / episodes as f64,
+        100.0 * lo,
+        100.0 * hi,
+        total_steps as f64 / episodes as f64
+    );
+}
+
+fn chain(episodes: u64, steps: usize, verbose: bool) {
+    let model = load_model().unwrap();
+    let config = KitchenConfig {
+        max_steps: steps,
+        ..KitchenConfig::default()
+    };
+    let mut env = Kitchen::with_model(config, model.clone()).unwrap();
+    let mut expert = KitchenExpert::new(&model).unwrap();
+    let (mut wins, mut oscillations) = (0u64, 0u64);
+    for seed in 0..episodes {
+        let mut history = vec![env.reset(seed).unwrap()];
+        expert.reset(seed);
+        let mut last;
+        loop {
+            let a = expert.act(&history[history.len().saturating_sub(2)..]);
+            let s = env.step(&a).unwrap();
+            let done = s.done;
+            last = Some((s.success, s.failure.clone()));
+            history.push(s.obs);
+            if done {
+                break;
+            }
+        }
+        let (success, failure) = last.unwrap();
+        wins += u64::from(success);
+        oscillations += u64::from(expert.oscillated());
+        if verbose || !success {
+            println!(
+                "  seed {seed}: plan {:?}: {} after {} steps, achieved {:?}, oscillated {}, {failure:?}",
+                env.plan().tasks().map(|t| t.name()),
+                if success { "ok" } else { "FAILED" },
+                env.steps(),
+                Subtask::ALL
+                    .into_iter()
+                    .filter(|t| env.achieved().contains(*t))
+                    .map(|t| t.name())
+                    .collect::<Vec<_>>(),
+                expert.oscillated()
+            );
+        }
+    }
+    let ci = wilson_interval(wins, episodes, Z_95);
+    let (lo, hi) = (ci.low, ci.high);
+    println!(
+        "chain ({steps} steps): {wins}/{episodes} = {:.1}% (95% CI {:.1}–{:.1}%), oscillated {oscillations}",
+        100.0 * wins as f64 / episodes as f64,
+        100.0 * lo,
+        100.0 * hi
+    );
+}
+
+fn main() {
+    let args: Vec<String> = std::env::args().skip(1).collect();
+    let verbose = args.iter().any(|a| a == "-v");
+    let pos: Vec<&String> = args.iter().filter(|a| *a != "-v").collect();
+    let what = pos.first().map(|s| s.as_str()).unwrap_or("all");
+    let episodes: u64 = pos.get(1).map(|s| s.parse().expect("EPISODES")).unwrap_or(20);
+    let steps: Option<usize> = pos.get(2).map(|s| s.parse().expect("STEPS"));
+    match what {
+        "chain" => chain(episodes, steps.unwrap_or(280), verbose),
+        "all" => {
+            for t in Subtask::ALL {
+                alone(t, episodes, steps.unwrap_or(200), verbose);
+            }
+        }
+        name => {
+            let task = Subtask::ALL
+                .into_iter()
+                .find(|t| t.name() == name)
+                .unwrap_or_else(|| panic!("unknown subtask {name:?}"));
+            alone(task, episodes, steps.unwrap_or(200), verbose);
+        }
+    }
+}

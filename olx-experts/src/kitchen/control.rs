@@ -1,0 +1,122 @@
+//! The Kitchen expert's controllers: end-effector targets and the joint-space return to home,
+//! turned into the env's normalized joint-velocity action (the authors' `experts/controller.py`).
+//!
+//! Cartesian: `v = clip(8·Δp, ±0.4 m/s)`, `ω = clip(3·e_R, ±2 rad/s)` with `e_R` the world-frame
+//! rotation vector of `R_des·R_curᵀ`; joint velocities by differential IK ([`DiffIk`]: the
+//! damped least squares `Jᵀ(JJᵀ + 0.1²I)⁻¹[v; ω]` when it respects the joint limits over one
+//! 0.08 s step, the Clarabel QP otherwise). Gravity feed-forward: `q̇ += qfrc_bias/(kp·0.08)`, so
+//! the env's position target `q + 0.08·q̇` leads the joint by the servo's sag. Fingers:
+//! `q̇ = 25·(target − q)` (target 0.04 open, 0 closed: the servo saturates and squeezes).
+//! Home: `q̇ = clip(4·(q_home − q), ±1.5) + feed-forward`, fingers open. Action = `clip(q̇/2, ±1)`.
+
+use super::scene::Scene;
+use olx_core::control::nalgebra::{Rotation3, SMatrix, Vector3};
+use olx_core::control::{ArmLimits, DiffIk, IkConfig};
+use olx_tasks::kitchen::RESET_ARM_QPOS;
+
+/// Position gains of the kitchen Panda's servos (N·m/rad, joints 1–7).
+pub const SERVO_KP: [f64; 7] = [870.0, 870.0, 870.0, 870.0, 120.0, 120.0, 120.0];
+/// Control period (s).
+pub const DT: f64 = 0.08;
+/// Velocity per unit action (rad/s), the env's default `velocity_scale`.
+pub const ACTION_SCALE: f64 = 2.0;
+
+/// Finger command.
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub enum Fingers {
+    /// Target 0.04 m per finger.
+    Open,
+    /// Target 0.
+    Closed,
+}
+
+/// The controllers (the differential IK with the arm's joint limits).
+#[derive(Debug, Clone)]
+pub struct Controller {
+    ik: DiffIk<7>,
+}
+
+/// The kitchen Panda's arm joint ranges (rad), as in `models/kitchen.xml`.
+const Q_MIN: [f64; 7] = [-2.8973, -1.7628, -2.8973, -3.0718, -2.8973, -1.6573, -2.8973];
+const Q_MAX: [f64; 7] = [2.8973, 1.7628, 2.8973, -0.4, 2.8973, 2.1127, 2.8973];
+
+impl Default for Controller {
+    fn default() -> Self {
+        let limits = ArmLimits {
+            q_min: Q_MIN,
+            q_max: Q_MAX,
+            tau_min: [-87.0, -87.0, -87.0, -87.0, -12.0, -12.0, -12.0],
+            tau_max: [87.0, 87.0, 87.0, 87.0, 12.0, 12.0, 12.0],
+            // The action saturates at 2 rad/s; leave room for the feed-forward.
+            qd_max: [1.8; 7],
+        };
+        let config = IkConfig {
+            dt: DT,
+            damping: 0.1,
+            ..IkConfig::default()
+        };
+        let ik = DiffIk::new(config, limits).expect("the kitchen arm's limits are valid");
+        Self { ik }
+    }
+}
+
+fn clamp_norm(v: Vector3<f64>, max: f64) -> Vector3<f64> {
+    let n = v.norm();
+    if n > max {
+        v * (max / n)
+    } else {
+        v
+    }
+}
+
+fn finger_velocity(scene: &Scene, fingers: Fingers) -> [f64; 2] {
+    let target = match fingers {
+        Fingers::Open => 0.04,
+        Fingers::Closed => 0.0,
+    };
+    [
+        25.0 * (target - scene.q[7]),
+        25.0 * (target - scene.q[8]),
+    ]
+}
+
+fn to_action(arm: [f64; 7], scene: &Scene, fingers: Fingers) -> Vec<f64> {
+    let f = finger_velocity(scene, fingers);
+    (0..9)
+        .map(|i| {
+            let qd = if i < 7 {
+                arm[i] + scene.bias[i] / (SERVO_KP[i] * DT)
+            } else {
+                f[i - 7]
+            };
+            (qd / ACTION_SCALE).clamp(-1.0, 1.0)
+        })
+        .collect()
+}
+
+impl Controller {
+    /// The action that moves the end effector toward `pos` (m, world) and `rot` (world), with
+    /// the fingers commanded `fingers`. A failed IK solve (it does not happen for finite
+    /// states) holds the arm.
+    pub fn cartesian(
+        &self,
+        scene: &Scene,
+        pos: Vector3<f64>,
+        rot: &Rotation3<f64>,
+        fingers: Fingers,
+    ) -> Vec<f64> {
+        let v = clamp_norm((pos - scene.ee_pos) * 8.0, 0.4);
+        let w = clamp_norm((rot * scene.ee_rot.transpose()).scaled_axis() * 3.0, 2.0);
+        let twist = [v.x, v.y, v.z, w.x, w.y, w.z];
+        let q: [f64; 7] = std::array::from_fn(|i| scene.q[i]);
+        let jac = SMatrix::<f64, 6, 7>::from_fn(|r, c| scene.jac[r][c]);
+        let arm = self.ik.solve(&q, &jac, &twist).map(|c| c.qd).unwrap_or([0.0; 7]);
+        to_action(arm, scene, fingers)
+    }
+
+    /// The action that returns the arm to [`RESET_ARM_QPOS`] in joint space, fingers open.
+    pub fn home(&self, scene: &Scene) -> Vec<f64> {
+        let arm = std::array::from_fn(|i| (4.0 * (RESET_ARM_QPOS[i] - scene.q[i])).clamp(-1.5, 1.5));
+        to_action(arm, scene, Fingers::Open)
+    }
+}

@@ -1,0 +1,304 @@
+//! The subtask state machines: each phase and its end-effector command as a function of one
+//! [`Scene`] (no memory; hysteresis comes from the state's own bands).
+//!
+//! Frames: every subtask is approached along world +y (the robot faces +y), in the approach
+//! orientation [`approach_rotation`] (tool z along world +y, fingers opening along world x, as
+//! the original's home orientation). `depth` = (ee − handle)·ŷ, `lateral` = the distance in the
+//! xz plane. The phases, by the subtask's *progress* `p` (its joint, signed so that opening
+//! increases it), the finger gap `w` and the end effector's offset from the handle:
+//!
+//! | phase | when | target | fingers |
+//! |---|---|---|---|
+//! | `PreGrasp` | `p` < approach gate, not lined up | handle + pre-grasp depth·ŷ | open |
+//! | `Grasp` | lined up (lateral < 2 cm, depth ≥ pre-grasp − 3 cm) | the handle | open |
+//! | `Close` | at the handle (lateral < 2.5 cm, \|depth\| < 2.5 cm), `w` above the grip band | the handle | closed |
+//! | `Manipulate` | gripping (`w` in the band, within 5 cm of the handle); for the light, at its tip | subtask's motion (below) | closed (light: open) |
+//! | `Release` | `p` ≥ finish, fingers not yet open (`w` < 0.07), near the handle | hold | open |
+//! | `Retreat` | `p` ≥ finish, within the retreat radius of the handle | handle + retreat depth·ŷ | open |
+//! | `Home` | `p` ≥ finish, clear of the handle | joint-space home | open |
+//!
+//! Motions: light — push the lever tip 10 cm along its arc toward −x with the open fingers;
+//! slide — the handle + 7 cm along +x; hinge and microwave — the handle's point on its arc
+//! 0.25 rad further open about the door's hinge, the tool yawed with the door; knobs — hold the
+//! knob's point and roll the tool about world +y to the knob's angle + 20°. The kettle has its
+//! own phases ([`KitchenPhase::Lift`], [`KitchenPhase::Carry`], [`KitchenPhase::Lower`]).
+
+use super::control::Fingers;
+use super::scene::Scene;
+use olx_core::control::nalgebra::{Matrix3, Rotation3, Vector3};
+use olx_tasks::kitchen::Subtask;
+use serde::{Deserialize, Serialize};
+
+/// A phase of a subtask's state machine (see the module docs).
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Hash, Serialize, Deserialize)]
+pub enum KitchenPhase {
+    /// Move in front of the handle.
+    PreGrasp,
+    /// Move onto the handle along +y.
+    Grasp,
+    /// Close the fingers on the handle.
+    Close,
+    /// Open, turn, slide or push.
+    Manipulate,
+    /// Kettle: lift it.
+    Lift,
+    /// Kettle: carry it over its goal.
+    Carry,
+    /// Kettle: set it down.
+    Lower,
+    /// Open the fingers.
+    Release,
+    /// Back away from the handle.
+    Retreat,
+    /// Return to the reset configuration in joint space.
+    Home,
+}
+
+/// What the controllers should do.
+#[derive(Debug, Clone, PartialEq)]
+pub enum Command {
+    /// End-effector target.
+    Pose {
+        /// Position (m, world).
+        pos: Vector3<f64>,
+        /// Orientation (world).
+        rot: Rotation3<f64>,
+        /// Finger command.
+        fingers: Fingers,
+    },
+    /// Joint-space return to home.
+    Home,
+}
+
+/// The approach orientation: tool z along world +y, tool y (the fingers' opening) along world
+/// +x, tool x along world +z.
+pub fn approach_rotation() -> Rotation3<f64> {
+    Rotation3::from_matrix_unchecked(Matrix3::new(
+        0.0, 1.0, 0.0, //
+        0.0, 0.0, 1.0, //
+        1.0, 0.0, 0.0,
+    ))
+}
+
+/// Grip band of the finger gap (m) while holding a handle, per subtask.
+fn grip_band(task: Subtask) -> (f64, f64) {
+    match task {
+        Subtask::TopKnob | Subtask::BottomKnob => (0.008, 0.035),
+        _ => (0.02, 0.058),
+    }
+}
+
+/// Fingers count as open above this gap (m).
+const OPEN_WIDTH: f64 = 0.07;
+
+struct Params {
+    /// Depth of the pre-grasp point (m, < 0).
+    pre_depth: f64,
+    /// Approach only while the progress is below this.
+    approach_gate: f64,
+    /// Manipulation done at this progress.
+    finish: f64,
+    /// Retreat depth (m, < 0) and the radius within which the expert retreats first.
+    retreat: (f64, f64),
+}
+
+fn params(task: Subtask) -> Params {
+    match task {
+        Subtask::Light => Params {
+            pre_depth: -0.12,
+            approach_gate: 0.2,
+            finish: 0.55,
+            retreat: (-0.15, 0.12),
+        },
+        Subtask::Slide => Params {
+            pre_depth: -0.10,
+            approach_gate: 0.10,
+            finish: 0.34,
+            retreat: (-0.15, 0.12),
+        },
+        Subtask::Hinge => Params {
+            pre_depth: -0.14,
+            approach_gate: 0.84,
+            finish: 1.25,
+            retreat: (-0.15, 0.12),
+        },
+        Subtask::Microwave => Params {
+            pre_depth: -0.14,
+            approach_gate: 0.3,
+            finish: 0.62,
+            retreat: (-0.15, 0.12),
+        },
+        Subtask::TopKnob | Subtask::BottomKnob => Params {
+            pre_depth: -0.12,
+            approach_gate: 0.3,
+            finish: 0.78,
+            retreat: (-0.15, 0.12),
+        },
+        Subtask::Kettle => Params {
+            pre_depth: -0.14,
+            approach_gate: f64::INFINITY,
+            finish: 1.0,
+            retreat: (-0.20, 0.14),
+        },
+    }
+}
+
+/// The subtask's progress: its joint, signed so that doing the task increases it (for the
+/// kettle: 1 when it rests within 6 cm of its goal, else 0).
+pub fn progress(task: Subtask, q: &[f64]) -> f64 {
+    match task {
+        Subtask::Microwave => -q[22],
+        Subtask::Slide => q[19],
+        Subtask::Light => -q[17],
+        Subtask::TopKnob => -q[15],
+        Subtask::BottomKnob => -q[11],
+        Subtask::Hinge => q[21],
+        Subtask::Kettle => {
+            let xy = (q[23] - KETTLE_GOAL[0]).hypot(q[24] - KETTLE_GOAL[1]);
+            if xy < 0.08 && q[25] < 1.64 {
+                1.0
+            } else {
+                0.0
+            }
+        }
+    }
+}
+
+/// Kettle goal (m, world; the subtask's goal position).
+const KETTLE_GOAL: [f64; 3] = [-0.23, 0.75, 1.62];
+/// Kettle carry height (m, kettle frame origin).
+const KETTLE_CARRY_Z: f64 = 1.72;
+
+/// The light's push depth (m): the pads straddle the lever 2 cm behind its tip.
+const LIGHT_DEPTH: f64 = 0.02;
+
+/// Rotation about world z by `angle` (rad).
+fn yaw(angle: f64) -> Rotation3<f64> {
+    Rotation3::from_axis_angle(&Vector3::z_axis(), angle)
+}
+
+/// Hinge anchors (m, world) of the right cabinet door and the microwave door.
+const HINGE_ANCHOR: [f64; 2] = [-0.224, 0.71];
+
+fn microwave_anchor() -> Vector3<f64> {
+    // Microwave body at (−0.85, 0.725) yawed 0.3; its door hinge at local (−0.347, −0.175).
+    let r = yaw(0.3);
+    Vector3::new(-0.85, 0.725, 0.0) + r * Vector3::new(-0.347, -0.175, 0.0)
+}
+
+/// The point `p` turned by `angle` about the vertical axis through `anchor` (xy).
+fn about(anchor: Vector3<f64>, p: Vector3<f64>, angle: f64) -> Vector3<f64> {
+    let a = Vector3::new(anchor.x, anchor.y, p.z);
+    a + yaw(angle) * (p - a)
+}
+
+/// The phase of `task` and its command in `scene`.
+pub fn command(task: Subtask, scene: &Scene) -> (KitchenPhase, Command) {
+    let par = params(task);
+    let h = scene.handle(task);
+    let ee = scene.ee_pos;
+    let d = ee - h;
+    let depth = d.y;
+    let lateral = d.x.hypot(d.z);
+    let w = scene.width();
+    let p = progress(task, &scene.q);
+    let pose = |pos: Vector3<f64>, rot: Rotation3<f64>, fingers| Command::Pose { pos, rot, fingers };
+    let approach = approach_rotation();
+    let (band_lo, band_hi) = grip_band(task);
+
+    if p >= par.finish {
+        let dist = d.norm();
+        if task != Subtask::Light && w < OPEN_WIDTH && dist < 0.06 {
+            return (
+                KitchenPhase::Release,
+                pose(ee, scene.ee_rot, Fingers::Open),
+            );
+        }
+        if dist < par.retreat.1 {
+            let target = Vector3::new(ee.x, h.y + par.retreat.0, ee.z);
+            return (
+                KitchenPhase::Retreat,
+                pose(target, scene.ee_rot, Fingers::Open),
+            );
+        }
+        return (KitchenPhase::Home, Command::Home);
+    }
+
+    let gripping = w >= band_lo && w <= band_hi && d.norm() < 0.05;
+    let at_handle = lateral < 0.025 && depth.abs() < 0.025;
+    if task == Subtask::Light {
+        if lateral < 0.045 && depth > -0.01 && depth < 0.05 {
+            // Push the tip along its arc (radius 0.0813 about the root, toward −x).
+            let angle = scene.q[17];
+            let tangent = yaw(angle) * Vector3::new(-0.075, -0.0315, 0.0).normalize();
+            return (
+                KitchenPhase::Manipulate,
+                pose(h + tangent * 0.1 + Vector3::new(0.0, LIGHT_DEPTH, 0.0), approach, Fingers::Open),
+            );
+        }
+    } else if gripping && task != Subtask::Kettle {
+        let target = match task {
+            Subtask::Slide => pose(h + Vector3::new(0.07, 0.0, 0.0), approach, Fingers::Closed),
+            Subtask::Hinge => {
+                let anchor = Vector3::new(HINGE_ANCHOR[0], HINGE_ANCHOR[1], 0.0);
+                let q = scene.q[21];
+                pose(about(anchor, h, 0.25), yaw(q + 0.25) * approach, Fingers::Closed)
+            }
+            Subtask::Microwave => {
+                let q = scene.q[22];
+                pose(
+                    about(microwave_anchor(), h, -0.25),
+                    yaw(q - 0.25) * approach,
+                    Fingers::Closed,
+                )
+            }
+            _ => {
+                // Knobs: roll about world +y ahead of the knob's angle.
+                let roll = Rotation3::from_axis_angle(&Vector3::y_axis(), p + 0.35);
+                pose(h, roll * approach, Fingers::Closed)
+            }
+        };
+        return (KitchenPhase::Manipulate, target);
+    } else if gripping {
+        return kettle_carry(scene);
+    } else if at_handle && w > band_hi {
+        return (KitchenPhase::Close, pose(h, approach, Fingers::Closed));
+    }
+    let grasp_depth = if task == Subtask::Light { LIGHT_DEPTH } else { 0.0 };
+    if lateral < 0.02 && depth >= par.pre_depth - 0.03 && w > OPEN_WIDTH - 0.01 {
+        return (
+            KitchenPhase::Grasp,
+            pose(h + Vector3::new(0.0, grasp_depth, 0.0), approach, Fingers::Open),
+        );
+    }
+    // Not lined up (or the fingers closed on nothing): back to the pre-grasp point, open.
+    let _ = par.approach_gate;
+    (
+        KitchenPhase::PreGrasp,
+        pose(h + Vector3::new(0.0, par.pre_depth, 0.0), approach, Fingers::Open),
+    )
+}
+
+/// The kettle's phases while it is held: lift, carry over the goal, lower.
+fn kettle_carry(scene: &Scene) -> (KitchenPhase, Command) {
+    let k = scene.kettle();
+    let ee = scene.ee_pos;
+    let xy = (k.x - KETTLE_GOAL[0]).hypot(k.y - KETTLE_GOAL[1]);
+    let lowering = xy < 0.04 || (xy < 0.08 && k.z < KETTLE_CARRY_Z - 0.03);
+    let (phase, dz, dxy) = if lowering {
+        (KitchenPhase::Lower, KETTLE_GOAL[2] - 0.01 - k.z, [KETTLE_GOAL[0] - k.x, KETTLE_GOAL[1] - k.y])
+    } else if k.z < KETTLE_CARRY_Z - 0.02 {
+        (KitchenPhase::Lift, KETTLE_CARRY_Z - k.z, [0.0, 0.0])
+    } else {
+        (KitchenPhase::Carry, KETTLE_CARRY_Z - k.z, [KETTLE_GOAL[0] - k.x, KETTLE_GOAL[1] - k.y])
+    };
+    let target = ee + Vector3::new(dxy[0], dxy[1], dz);
+    (
+        phase,
+        Command::Pose {
+            pos: target,
+            rot: approach_rotation(),
+            fingers: Fingers::Closed,
+        },
+    )
+}

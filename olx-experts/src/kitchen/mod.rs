@@ -1,0 +1,128 @@
+//! The Markovian Kitchen expert: per-subtask state machines chained by returning home (the
+//! authors' `experts/` for Franka Kitchen), recomputed from the newest observation.
+//!
+//! **Which subtask.** The observation's stage (`privileged[layout::STAGE]`, the env's oracle
+//! label) names the plan's current subtask; the env advances it only when that subtask is done
+//! and the arm is home, so the expert needs no memory of the chain. With the plan through, the
+//! expert holds the arm home.
+//!
+//! **What to do.** The subtask's state machine ([`fsm`]) picks a phase from the true state in
+//! the observation (`privileged[layout::QPOS]`, `privileged[layout::QVEL]`: the original
+//! expert also reads the simulator's state, while the recorded observation is the noisy one)
+//! and a command, an end-effector target or the joint-space return home, which the
+//! controllers ([`control`]) turn into the env's 9-D action.
+//!
+//! **Markovian.** [`Expert::act`] is a function of the newest observation alone (a forward
+//! pass of the model at its state; no noise, no stored state), so a fresh expert given that
+//! frame acts identically (tested). The expert also *records* the phases it passes through,
+//! which does not influence its actions: [`KitchenExpert::oscillated`] tells whether a
+//! subtask re-entered a phase it had left (the authors discard such demos).
+
+pub mod control;
+pub mod fsm;
+pub mod scene;
+
+pub use control::{Controller, Fingers};
+pub use fsm::{Command, KitchenPhase};
+pub use scene::{Scene, SceneReader};
+
+use crate::expert::Expert;
+use olx_core::env::Observation;
+use olx_core::mj::{self, Model};
+use olx_tasks::kitchen::Subtask;
+use std::sync::Arc;
+
+/// The Markovian Kitchen expert (see the module docs).
+#[derive(Debug)]
+pub struct KitchenExpert {
+    reader: SceneReader,
+    controller: Controller,
+    last: Option<(Option<Subtask>, KitchenPhase)>,
+    visited: Vec<(Option<Subtask>, KitchenPhase)>,
+    oscillated: bool,
+}
+
+impl KitchenExpert {
+    /// An expert for the Kitchen `model` (the env's, from `olx_tasks::kitchen::load_model`).
+    /// Errors with [`mj::Error`] when the model lacks the Kitchen's sites.
+    pub fn new(model: &Arc<Model>) -> Result<Self, mj::Error> {
+        Ok(Self {
+            reader: SceneReader::new(model)?,
+            controller: Controller::default(),
+            last: None,
+            visited: Vec::new(),
+            oscillated: false,
+        })
+    }
+
+    /// The scene of an observation. Errors as [`SceneReader::read`].
+    pub fn scene(&mut self, obs: &Observation) -> Result<Scene, mj::Error> {
+        self.reader.read(obs)
+    }
+
+    /// The current subtask (`None` once the plan is through) and its phase in `scene`.
+    pub fn phase(&self, scene: &Scene) -> (Option<Subtask>, KitchenPhase) {
+        match scene.stage {
+            Some(task) => (Some(task), fsm::command(task, scene).0),
+            None => (None, KitchenPhase::Home),
+        }
+    }
+
+    /// The action for `scene` (pure: no bookkeeping).
+    pub fn action(&self, scene: &Scene) -> Vec<f64> {
+        let command = match scene.stage {
+            Some(task) => fsm::command(task, scene).1,
+            None => Command::Home,
+        };
+        match command {
+            Command::Pose { pos, rot, fingers } => {
+                self.controller.cartesian(scene, pos, &rot, fingers)
+            }
+            Command::Home => self.controller.home(scene),
+        }
+    }
+
+    /// Whether, since the last [`Expert::reset`], a subtask re-entered a phase it had left.
+    pub fn oscillated(&self) -> bool {
+        self.oscillated
+    }
+
+    /// The (subtask, phase) pairs in the order they were first entered this episode.
+    pub fn visited(&self) -> &[(Option<Subtask>, KitchenPhase)] {
+        &self.visited
+    }
+
+    fn record(&mut self, now: (Option<Subtask>, KitchenPhase)) {
+        if self.last != Some(now) {
+            if self.visited.contains(&now) {
+                self.oscillated = true;
+            } else {
+                self.visited.push(now);
+            }
+            self.last = Some(now);
+        }
+    }
+}
+
+impl Expert for KitchenExpert {
+    /// The action for the newest observation; an empty history or an observation that is not
+    /// the Kitchen's yields zero velocity (hold).
+    fn act(&mut self, obs_history: &[Observation]) -> Vec<f64> {
+        let Some(obs) = obs_history.last() else {
+            return vec![0.0; 9];
+        };
+        let Ok(scene) = self.reader.read(obs) else {
+            return vec![0.0; 9];
+        };
+        let now = self.phase(&scene);
+        self.record(now);
+        self.action(&scene)
+    }
+
+    /// Clears the phase record (the expert is deterministic: `seed` is unused).
+    fn reset(&mut self, _seed: u64) {
+        self.last = None;
+        self.visited.clear();
+        self.oscillated = false;
+    }
+}

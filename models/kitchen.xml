@@ -22,7 +22,9 @@
   frame puts the base at 1.8 m and the original's actuation is these position servos with
   joint damping 100 (too stiff for an explicit PD at 2 ms; the integrator treats joint damping
   implicitly). Site `end_effector` on link7 (0.21 m along its z, between the finger pads,
-  oriented as link7) is the original's end-effector site; camera `wrist` on the hand.
+  oriented as link7) is the original's end-effector site; camera `wrist` on the hand. The finger
+  pads are 2 x 3.2 cm boxes (the Franka's rubber pads, larger than panda_robot.xml's), centred
+  on the end-effector site.
 
   Collision filtering: static kitchen geoms contype 1 / conaffinity 1; the kettle too; the
   robot contype 0 / conaffinity 3 (touches everything, never itself); the articulated parts
@@ -30,11 +32,13 @@
   limits, not contacts, stop them, as their geometry overlaps the furniture around them).
 
   Timing: timestep 0.002 s, Euler integrator (joint damping implicit), as the original; the
-  env steps 40 of them per 0.08 s control step.
+  env steps 40 of them per 0.08 s control step. Contacts: elliptic friction cones with impratio
+  10 (the original uses MuJoCo's default pyramidal cones): the primitive finger pads are small,
+  and with pyramidal cones a handle pulled along the pads crept out of a 10 N grasp.
 -->
 <mujoco model="kitchen">
   <compiler angle="radian" autolimits="true"/>
-  <option timestep="0.002" integrator="Euler" gravity="0 0 -9.81"/>
+  <option timestep="0.002" integrator="Euler" gravity="0 0 -9.81" cone="elliptic" impratio="10"/>
   <size nconmax="300" njmax="1000"/>
 
   <visual>
@@ -153,7 +157,7 @@
                           <geom name="left_finger_c" type="box" pos="0 0.015 0.02"
                                 size="0.01 0.007 0.02"/>
                           <geom name="left_pad" type="box" pos="0 0.004 0.0445"
-                                size="0.0085 0.004 0.0085"/>
+                                size="0.01 0.004 0.016"/>
                         </body>
                         <body name="right_finger" pos="0 0 0.0584" quat="0 0 0 1"
                               childclass="panda_finger">
@@ -163,7 +167,7 @@
                           <geom name="right_finger_c" type="box" pos="0 0.015 0.02"
                                 size="0.01 0.007 0.02"/>
                           <geom name="right_pad" type="box" pos="0 0.004 0.0445"
-                                size="0.0085 0.004 0.0085"/>
+                                size="0.01 0.004 0.016"/>
                         </body>
                       </body>
                     </body>
@@ -324,7 +328,7 @@
       <body name="microdoorroot" pos="-0.347 -0.175 0.19" childclass="part">
         <inertial pos="0.3088 -0.03985 0" mass="0.26" diaginertia="0.009786 0.006878 0.00329"/>
         <joint name="microwave" axis="0 0 1" range="-2.094 0"/>
-        <geom name="micro_door" type="box" pos="0.345 -0.015 0" size="0.34 0.012 0.18"
+        <geom name="micro_door" type="box" pos="0.28 -0.015 0" size="0.28 0.012 0.18"
               material="glass"/>
         <geom name="micro_handle" type="capsule" pos="0.475 -0.108 0" size="0.02 0.13"
               material="metal"/>

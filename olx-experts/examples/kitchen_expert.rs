@@ -43,12 +43,22 @@ fn alone(task: Subtask, episodes: u64, steps: usize, verbose: bool) {
                 let sc = expert.scene(history.last().unwrap()).unwrap();
                 let h = sc.handle(task);
                 println!(
-                    "    {n:3} {:?} ee {:.3} {:.3} {:.3} h {:.3} {:.3} {:.3} w {:.3} q {:.3} a {:.2?}",
-                    expert.phase(&sc).1, sc.ee_pos.x, sc.ee_pos.y, sc.ee_pos.z, h.x, h.y, h.z,
+                    "    {n:3} {:?} q7 {:.3} ee {:.3} {:.3} {:.3} h {:.3} {:.3} {:.3} w {:.3} q {:.3} a {:.2?}",
+                    expert.phase(&sc).1, sc.q[6], sc.ee_pos.x, sc.ee_pos.y, sc.ee_pos.z, h.x, h.y, h.z,
                     sc.width(), olx_experts::kitchen::fsm::progress(task, &sc.q), a
                 );
             }
             let s = env.step(&a).unwrap();
+            if std::env::var_os("KITCHEN_CONTACTS").is_some() {
+                let m = env.data().model().clone();
+                for c in env.data().contacts() {
+                    println!(
+                        "      contact {} - {}",
+                        m.name_of(c.geom1).unwrap_or("?"),
+                        m.name_of(c.geom2).unwrap_or("?")
+                    );
+                }
+            }
             n += 1;
             if s.failure.is_some() {
                 println!("  seed {seed}: failure {:?}", s.failure);
@@ -146,7 +156,10 @@ fn main() {
     let verbose = args.iter().any(|a| a == "-v");
     let pos: Vec<&String> = args.iter().filter(|a| *a != "-v").collect();
     let what = pos.first().map(|s| s.as_str()).unwrap_or("all");
-    let episodes: u64 = pos.get(1).map(|s| s.parse().expect("EPISODES")).unwrap_or(20);
+    let episodes: u64 = pos
+        .get(1)
+        .map(|s| s.parse().expect("EPISODES"))
+        .unwrap_or(20);
     let steps: Option<usize> = pos.get(2).map(|s| s.parse().expect("STEPS"));
     match what {
         "chain" => chain(episodes, steps.unwrap_or(280), verbose),

@@ -37,7 +37,9 @@ pub struct Controller {
 }
 
 /// The kitchen Panda's arm joint ranges (rad), as in `models/kitchen.xml`.
-const Q_MIN: [f64; 7] = [-2.8973, -1.7628, -2.8973, -3.0718, -2.8973, -1.6573, -2.8973];
+const Q_MIN: [f64; 7] = [
+    -2.8973, -1.7628, -2.8973, -3.0718, -2.8973, -1.6573, -2.8973,
+];
 const Q_MAX: [f64; 7] = [2.8973, 1.7628, 2.8973, -0.4, 2.8973, 2.1127, 2.8973];
 
 impl Default for Controller {
@@ -74,10 +76,7 @@ fn finger_velocity(scene: &Scene, fingers: Fingers) -> [f64; 2] {
         Fingers::Open => 0.04,
         Fingers::Closed => 0.0,
     };
-    [
-        25.0 * (target - scene.q[7]),
-        25.0 * (target - scene.q[8]),
-    ]
+    [25.0 * (target - scene.q[7]), 25.0 * (target - scene.q[8])]
 }
 
 fn to_action(arm: [f64; 7], scene: &Scene, fingers: Fingers) -> Vec<f64> {
@@ -110,13 +109,18 @@ impl Controller {
         let twist = [v.x, v.y, v.z, w.x, w.y, w.z];
         let q: [f64; 7] = std::array::from_fn(|i| scene.q[i]);
         let jac = SMatrix::<f64, 6, 7>::from_fn(|r, c| scene.jac[r][c]);
-        let arm = self.ik.solve(&q, &jac, &twist).map(|c| c.qd).unwrap_or([0.0; 7]);
+        let arm = self
+            .ik
+            .solve(&q, &jac, &twist)
+            .map(|c| c.qd)
+            .unwrap_or([0.0; 7]);
         to_action(arm, scene, fingers)
     }
 
     /// The action that returns the arm to [`RESET_ARM_QPOS`] in joint space, fingers open.
     pub fn home(&self, scene: &Scene) -> Vec<f64> {
-        let arm = std::array::from_fn(|i| (4.0 * (RESET_ARM_QPOS[i] - scene.q[i])).clamp(-1.5, 1.5));
+        let arm =
+            std::array::from_fn(|i| (4.0 * (RESET_ARM_QPOS[i] - scene.q[i])).clamp(-1.5, 1.5));
         to_action(arm, scene, Fingers::Open)
     }
 }

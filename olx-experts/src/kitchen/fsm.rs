@@ -11,16 +11,17 @@
 //! |---|---|---|---|
 //! | `PreGrasp` | `p` < approach gate, not lined up | handle + pre-grasp depth·ŷ | open |
 //! | `Grasp` | lined up (lateral < 2 cm, depth ≥ pre-grasp − 3 cm) | the handle | open |
-//! | `Close` | at the handle (lateral < 2.5 cm, \|depth\| < 2.5 cm), `w` above the grip band | the handle | closed |
-//! | `Manipulate` | gripping (`w` in the band, within 5 cm of the handle); for the light, at its tip | subtask's motion (below) | closed (light: open) |
-//! | `Release` | `p` ≥ finish, fingers not yet open (`w` < 0.07), near the handle | hold | open |
-//! | `Retreat` | `p` ≥ finish, within the retreat radius of the handle | handle + retreat depth·ŷ | open |
+//! | `Close` | at the handle (lateral < 2 cm, depth −0.8 to +2.5 cm), `w` above the grip band | the handle | closed |
+//! | `Manipulate` | gripping (`w` in the band, within 5 cm of the handle in xy, 8 cm along it); for the light, at its tip | subtask's motion (below) | closed (light: open) |
+//! | `Release` | finished (`p` ≥ finish, or ≥ finish − 0.1 with `w` above the band), fingers not yet open (`w` < 0.07), near the handle | hold | open |
+//! | `Retreat` | finished, within the retreat radius of the handle, not yet backed off | handle + retreat depth·ŷ | open |
 //! | `Home` | `p` ≥ finish, clear of the handle | joint-space home | open |
 //!
 //! Motions: light — push the lever tip 10 cm along its arc toward −x with the open fingers;
-//! slide — the handle + 7 cm along +x; hinge and microwave — the handle's point on its arc
-//! 0.25 rad further open about the door's hinge, the tool yawed with the door; knobs — hold the
-//! knob's point and roll the tool about world +y to the knob's angle + 20°. The kettle has its
+//! slide — the handle + 7 cm along +x, the tool yawing to −45° over the first 25 cm; hinge —
+//! the handle's point on its arc 0.35 rad further open about the door's hinge, the tool yawed
+//! with the door less 0.7 rad; microwave — the same with 0.25 rad, yawed with the door; knobs — hold the
+//! knob's point and roll the tool about world +y, 20° ahead of its current orientation. The kettle has its
 //! own phases ([`KitchenPhase::Lift`], [`KitchenPhase::Carry`], [`KitchenPhase::Lower`]).
 
 use super::control::Fingers;
@@ -83,8 +84,8 @@ pub fn approach_rotation() -> Rotation3<f64> {
 /// Grip band of the finger gap (m) while holding a handle, per subtask.
 fn grip_band(task: Subtask) -> (f64, f64) {
     match task {
-        Subtask::TopKnob | Subtask::BottomKnob => (0.008, 0.035),
-        _ => (0.02, 0.058),
+        Subtask::TopKnob | Subtask::BottomKnob => (0.008, 0.06),
+        _ => (0.02, 0.055),
     }
 }
 
@@ -98,7 +99,8 @@ struct Params {
     approach_gate: f64,
     /// Manipulation done at this progress.
     finish: f64,
-    /// Retreat depth (m, < 0) and the radius within which the expert retreats first.
+    /// Retreat depth (m, < 0) and the radius within which the expert retreats first (until it
+    /// is within 3 cm of that depth).
     retreat: (f64, f64),
 }
 
@@ -113,14 +115,14 @@ fn params(task: Subtask) -> Params {
         Subtask::Slide => Params {
             pre_depth: -0.10,
             approach_gate: 0.10,
-            finish: 0.34,
+            finish: 0.30,
             retreat: (-0.15, 0.12),
         },
         Subtask::Hinge => Params {
             pre_depth: -0.14,
             approach_gate: 0.84,
             finish: 1.25,
-            retreat: (-0.15, 0.12),
+            retreat: (-0.15, 0.2),
         },
         Subtask::Microwave => Params {
             pre_depth: -0.14,
@@ -172,6 +174,10 @@ const KETTLE_CARRY_Z: f64 = 1.72;
 /// The light's push depth (m): the pads straddle the lever 2 cm behind its tip.
 const LIGHT_DEPTH: f64 = 0.02;
 
+/// Grasp depth (m) on the door and kettle handles: the handle's axis 5 mm palm-side of the
+/// pads' centre, so a pull keeps it between the pads.
+const HANDLE_DEPTH: f64 = 0.005;
+
 /// Rotation about world z by `angle` (rad).
 fn yaw(angle: f64) -> Rotation3<f64> {
     Rotation3::from_axis_angle(&Vector3::z_axis(), angle)
@@ -202,19 +208,19 @@ pub fn command(task: Subtask, scene: &Scene) -> (KitchenPhase, Command) {
     let lateral = d.x.hypot(d.z);
     let w = scene.width();
     let p = progress(task, &scene.q);
-    let pose = |pos: Vector3<f64>, rot: Rotation3<f64>, fingers| Command::Pose { pos, rot, fingers };
+    let pose =
+        |pos: Vector3<f64>, rot: Rotation3<f64>, fingers| Command::Pose { pos, rot, fingers };
     let approach = approach_rotation();
-    let (band_lo, band_hi) = grip_band(task);
 
-    if p >= par.finish {
+    // Finished: at the finish, or near it with the fingers already opened past the grip band
+    // (a door that springs back a little after the release does not call the grip back).
+    let (band_lo, band_hi) = grip_band(task);
+    if p >= par.finish || (p >= par.finish - 0.1 && w > band_hi) {
         let dist = d.norm();
         if task != Subtask::Light && w < OPEN_WIDTH && dist < 0.06 {
-            return (
-                KitchenPhase::Release,
-                pose(ee, scene.ee_rot, Fingers::Open),
-            );
+            return (KitchenPhase::Release, pose(ee, scene.ee_rot, Fingers::Open));
         }
-        if dist < par.retreat.1 {
+        if dist < par.retreat.1 && depth > par.retreat.0 + 0.03 {
             let target = Vector3::new(ee.x, h.y + par.retreat.0, ee.z);
             return (
                 KitchenPhase::Retreat,
@@ -224,8 +230,9 @@ pub fn command(task: Subtask, scene: &Scene) -> (KitchenPhase, Command) {
         return (KitchenPhase::Home, Command::Home);
     }
 
-    let gripping = w >= band_lo && w <= band_hi && d.norm() < 0.05;
-    let at_handle = lateral < 0.025 && depth.abs() < 0.025;
+    // The handles are vertical: a grip may slide along them.
+    let gripping = w >= band_lo && w <= band_hi && d.x.hypot(d.y) < 0.05 && d.z.abs() < 0.08;
+    let at_handle = lateral < 0.02 && depth > -0.008 && depth < 0.025;
     if task == Subtask::Light {
         if lateral < 0.045 && depth > -0.01 && depth < 0.05 {
             // Push the tip along its arc (radius 0.0813 about the root, toward −x).
@@ -233,29 +240,43 @@ pub fn command(task: Subtask, scene: &Scene) -> (KitchenPhase, Command) {
             let tangent = yaw(angle) * Vector3::new(-0.075, -0.0315, 0.0).normalize();
             return (
                 KitchenPhase::Manipulate,
-                pose(h + tangent * 0.1 + Vector3::new(0.0, LIGHT_DEPTH, 0.0), approach, Fingers::Open),
+                pose(
+                    h + tangent * 0.1 + Vector3::new(0.0, LIGHT_DEPTH, 0.0),
+                    approach,
+                    Fingers::Open,
+                ),
             );
         }
     } else if gripping && task != Subtask::Kettle {
         let target = match task {
-            Subtask::Slide => pose(h + Vector3::new(0.07, 0.0, 0.0), approach, Fingers::Closed),
+            Subtask::Slide => pose(
+                h + Vector3::new(0.07, 0.0, 0.0),
+                yaw(-0.785 * (p / 0.25).clamp(0.0, 1.0)) * approach,
+                Fingers::Closed,
+            ),
             Subtask::Hinge => {
                 let anchor = Vector3::new(HINGE_ANCHOR[0], HINGE_ANCHOR[1], 0.0);
                 let q = scene.q[21];
-                pose(about(anchor, h, 0.25), yaw(q + 0.25) * approach, Fingers::Closed)
+                // Yawed 0.7 rad past the door, so the pull along the arc presses the
+                // handle into the trailing pad rather than out between the fingertips.
+                pose(
+                    about(anchor, h, 0.35),
+                    yaw(q - 0.7) * approach,
+                    Fingers::Closed,
+                )
             }
             Subtask::Microwave => {
                 let q = scene.q[22];
                 pose(
                     about(microwave_anchor(), h, -0.25),
-                    yaw(q - 0.25) * approach,
+                    yaw(q) * approach,
                     Fingers::Closed,
                 )
             }
             _ => {
-                // Knobs: roll about world +y ahead of the knob's angle.
-                let roll = Rotation3::from_axis_angle(&Vector3::y_axis(), p + 0.35);
-                pose(h, roll * approach, Fingers::Closed)
+                // Knobs: roll about world +y, 20° ahead of the tool's current orientation.
+                let roll = Rotation3::from_axis_angle(&Vector3::y_axis(), 0.35);
+                pose(h, roll * scene.ee_rot, Fingers::Closed)
             }
         };
         return (KitchenPhase::Manipulate, target);
@@ -264,18 +285,30 @@ pub fn command(task: Subtask, scene: &Scene) -> (KitchenPhase, Command) {
     } else if at_handle && w > band_hi {
         return (KitchenPhase::Close, pose(h, approach, Fingers::Closed));
     }
-    let grasp_depth = if task == Subtask::Light { LIGHT_DEPTH } else { 0.0 };
+    let grasp_depth = match task {
+        Subtask::Light => LIGHT_DEPTH,
+        Subtask::TopKnob | Subtask::BottomKnob => 0.0,
+        _ => HANDLE_DEPTH,
+    };
     if lateral < 0.02 && depth >= par.pre_depth - 0.03 && w > OPEN_WIDTH - 0.01 {
         return (
             KitchenPhase::Grasp,
-            pose(h + Vector3::new(0.0, grasp_depth, 0.0), approach, Fingers::Open),
+            pose(
+                h + Vector3::new(0.0, grasp_depth, 0.0),
+                approach,
+                Fingers::Open,
+            ),
         );
     }
     // Not lined up (or the fingers closed on nothing): back to the pre-grasp point, open.
     let _ = par.approach_gate;
     (
         KitchenPhase::PreGrasp,
-        pose(h + Vector3::new(0.0, par.pre_depth, 0.0), approach, Fingers::Open),
+        pose(
+            h + Vector3::new(0.0, par.pre_depth, 0.0),
+            approach,
+            Fingers::Open,
+        ),
     )
 }
 
@@ -286,11 +319,19 @@ fn kettle_carry(scene: &Scene) -> (KitchenPhase, Command) {
     let xy = (k.x - KETTLE_GOAL[0]).hypot(k.y - KETTLE_GOAL[1]);
     let lowering = xy < 0.04 || (xy < 0.08 && k.z < KETTLE_CARRY_Z - 0.03);
     let (phase, dz, dxy) = if lowering {
-        (KitchenPhase::Lower, KETTLE_GOAL[2] - 0.01 - k.z, [KETTLE_GOAL[0] - k.x, KETTLE_GOAL[1] - k.y])
+        (
+            KitchenPhase::Lower,
+            KETTLE_GOAL[2] - 0.01 - k.z,
+            [KETTLE_GOAL[0] - k.x, KETTLE_GOAL[1] - k.y],
+        )
     } else if k.z < KETTLE_CARRY_Z - 0.02 {
         (KitchenPhase::Lift, KETTLE_CARRY_Z - k.z, [0.0, 0.0])
     } else {
-        (KitchenPhase::Carry, KETTLE_CARRY_Z - k.z, [KETTLE_GOAL[0] - k.x, KETTLE_GOAL[1] - k.y])
+        (
+            KitchenPhase::Carry,
+            KETTLE_CARRY_Z - k.z,
+            [KETTLE_GOAL[0] - k.x, KETTLE_GOAL[1] - k.y],
+        )
     };
     let target = ee + Vector3::new(dxy[0], dxy[1], dz);
     (

@@ -101,7 +101,13 @@ impl SceneReader {
         let j = self.data.jac_site(self.ee)?;
         let nv = layout::NV;
         let jac = std::array::from_fn(|r| {
-            std::array::from_fn(|c| if r < 3 { j.pos[r * nv + c] } else { j.rot[(r - 3) * nv + c] })
+            std::array::from_fn(|c| {
+                if r < 3 {
+                    j.pos[r * nv + c]
+                } else {
+                    j.rot[(r - 3) * nv + c]
+                }
+            })
         });
         let b = self.data.qfrc_bias();
         let bias = std::array::from_fn(|i| b[i]);

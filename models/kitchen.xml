@@ -355,7 +355,7 @@
             size="0.023" material="dark" density="0" condim="4"/>
       <geom name="kettle_bar" class="static" type="capsule" fromto="-0.092 0 0.22 0.092 0 0.22"
             size="0.02" material="dark" density="0" condim="4"/>
-      <site name="kettle_site" pos="-0.092 0 0.2" size="0.005" group="4"/>
+      <site name="kettle_site" pos="-0.092 0 0.15" size="0.005" group="4"/>
     </body>
   </worldbody>
 

@@ -10,10 +10,10 @@
 //! | phase | when | target | fingers |
 //! |---|---|---|---|
 //! | `PreGrasp` | `p` < approach gate, not lined up | handle + pre-grasp depth·ŷ | open |
-//! | `Grasp` | lined up (lateral < 2 cm, depth ≥ pre-grasp − 3 cm) | the handle | open |
+//! | `Grasp` | lined up (lateral < 2 cm, or 3.5 cm past the pre-grasp point; depth ≥ pre-grasp − 3 cm) | the handle | open |
 //! | `Close` | at the handle (lateral < 2 cm, depth −0.8 to +2.5 cm), `w` above the grip band | the handle | closed |
 //! | `Manipulate` | gripping (`w` in the band, within 5 cm of the handle in xy, 8 cm along it); for the light, at its tip | subtask's motion (below) | closed (light: open) |
-//! | `Release` | finished (`p` ≥ finish, or ≥ finish − 0.1 with `w` above the band), fingers not yet open (`w` < 0.07), near the handle | hold | open |
+//! | `Release` | finished (`p` ≥ finish, or ≥ finish − 0.1 with `w` above the band or `p` falling), fingers not yet open (`w` < 0.07), near the handle | hold | open |
 //! | `Retreat` | finished, within the retreat radius of the handle, not yet backed off | handle + retreat depth·ŷ | open |
 //! | `Home` | `p` ≥ finish, clear of the handle | joint-space home | open |
 //!
@@ -166,6 +166,19 @@ pub fn progress(task: Subtask, q: &[f64]) -> f64 {
     }
 }
 
+/// The rate of [`progress`] (per s) from the joint velocities `qd` (0 for the kettle).
+pub fn progress_rate(task: Subtask, qd: &[f64]) -> f64 {
+    match task {
+        Subtask::Microwave => -qd[22],
+        Subtask::Slide => qd[19],
+        Subtask::Light => -qd[17],
+        Subtask::TopKnob => -qd[15],
+        Subtask::BottomKnob => -qd[11],
+        Subtask::Hinge => qd[21],
+        Subtask::Kettle => 0.0,
+    }
+}
+
 /// Kettle goal (m, world; the subtask's goal position).
 const KETTLE_GOAL: [f64; 3] = [-0.23, 0.75, 1.62];
 /// Kettle carry height (m, kettle frame origin).
@@ -213,9 +226,11 @@ pub fn command(task: Subtask, scene: &Scene) -> (KitchenPhase, Command) {
     let approach = approach_rotation();
 
     // Finished: at the finish, or near it with the fingers already opened past the grip band
-    // (a door that springs back a little after the release does not call the grip back).
+    // or the joint springing back (a door that rebounds a little at the release does not call
+    // the grip back).
     let (band_lo, band_hi) = grip_band(task);
-    if p >= par.finish || (p >= par.finish - 0.1 && w > band_hi) {
+    let receding = progress_rate(task, &scene.qd) < 0.0;
+    if p >= par.finish || (p >= par.finish - 0.1 && (w > band_hi || receding)) {
         let dist = d.norm();
         if task != Subtask::Light && w < OPEN_WIDTH && dist < 0.06 {
             return (KitchenPhase::Release, pose(ee, scene.ee_rot, Fingers::Open));
@@ -290,7 +305,9 @@ pub fn command(task: Subtask, scene: &Scene) -> (KitchenPhase, Command) {
         Subtask::TopKnob | Subtask::BottomKnob => 0.0,
         _ => HANDLE_DEPTH,
     };
-    if lateral < 0.02 && depth >= par.pre_depth - 0.03 && w > OPEN_WIDTH - 0.01 {
+    // Lined up: within 2 cm of the approach line, 3.5 cm once past the pre-grasp point.
+    let lined_up = lateral < 0.02 || (lateral < 0.035 && depth > par.pre_depth + 0.01);
+    if lined_up && depth >= par.pre_depth - 0.03 && w > OPEN_WIDTH - 0.01 {
         return (
             KitchenPhase::Grasp,
             pose(
@@ -312,7 +329,9 @@ pub fn command(task: Subtask, scene: &Scene) -> (KitchenPhase, Command) {
     )
 }
 
-/// The kettle's phases while it is held: lift, carry over the goal, lower.
+/// The kettle's phases while it is held: lift (until 5 cm below the carry height), carry over
+/// the goal at the carry height, lower (within 4 cm of the goal in xy, or 8 cm once 3 cm below
+/// the carry height).
 fn kettle_carry(scene: &Scene) -> (KitchenPhase, Command) {
     let k = scene.kettle();
     let ee = scene.ee_pos;
@@ -324,7 +343,7 @@ fn kettle_carry(scene: &Scene) -> (KitchenPhase, Command) {
             KETTLE_GOAL[2] - 0.01 - k.z,
             [KETTLE_GOAL[0] - k.x, KETTLE_GOAL[1] - k.y],
         )
-    } else if k.z < KETTLE_CARRY_Z - 0.02 {
+    } else if k.z < KETTLE_CARRY_Z - 0.05 {
         (KitchenPhase::Lift, KETTLE_CARRY_Z - k.z, [0.0, 0.0])
     } else {
         (

@@ -126,3 +126,32 @@ impl Expert for KitchenExpert {
         self.oscillated = false;
     }
 }
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use olx_tasks::kitchen::load_model;
+
+    #[test]
+    fn re_entering_a_left_phase_is_flagged() {
+        let mut e = KitchenExpert::new(&load_model().unwrap()).unwrap();
+        let light = Some(Subtask::Light);
+        for p in [
+            KitchenPhase::PreGrasp,
+            KitchenPhase::PreGrasp,
+            KitchenPhase::Grasp,
+            KitchenPhase::Manipulate,
+        ] {
+            e.record((light, p));
+        }
+        // The next subtask may use the same phases.
+        e.record((Some(Subtask::Slide), KitchenPhase::PreGrasp));
+        assert!(!e.oscillated());
+        e.record((Some(Subtask::Slide), KitchenPhase::Grasp));
+        e.record((Some(Subtask::Slide), KitchenPhase::PreGrasp));
+        assert!(e.oscillated());
+        assert_eq!(e.visited().len(), 5);
+        e.reset(0);
+        assert!(!e.oscillated() && e.visited().is_empty());
+    }
+}

@@ -115,6 +115,20 @@ fn chain(episodes: u64, steps: usize, verbose: bool) {
         let mut last;
         loop {
             let a = expert.act(&history[history.len().saturating_sub(2)..]);
+            if std::env::var_os("KITCHEN_TRACE").is_some() {
+                let sc = expert.scene(history.last().unwrap()).unwrap();
+                let (task, phase) = expert.phase(&sc);
+                println!(
+                    "    {:3} {:?} {:?} ee {:.3} {:.3} {:.3} w {:.3}",
+                    env.steps(),
+                    task,
+                    phase,
+                    sc.ee_pos.x,
+                    sc.ee_pos.y,
+                    sc.ee_pos.z,
+                    sc.width()
+                );
+            }
             let s = env.step(&a).unwrap();
             let done = s.done;
             last = Some((s.success, s.failure.clone()));

@@ -9,10 +9,11 @@
 //!
 //! | phase | when | target | fingers |
 //! |---|---|---|---|
-//! | `PreGrasp` | `p` < approach gate, not lined up | handle + pre-grasp depth·ŷ | open |
+//! | `PrePreGrasp` | slide only: more than 3 cm (xy) from the pre-grasp point | under it at z 2.325 | open |
+//! | `PreGrasp` | not lined up | handle + pre-grasp depth·ŷ | open |
 //! | `Grasp` | lined up (lateral < 2 cm, or 3.5 cm past the pre-grasp point; depth ≥ pre-grasp − 3 cm) | the handle | open |
 //! | `Close` | at the handle (lateral < 2 cm, depth −0.8 to +2.5 cm), `w` above the grip band | the handle | closed |
-//! | `Manipulate` | gripping (`w` in the band, within 5 cm of the handle in xy, 8 cm along it); for the light, at its tip | subtask's motion (below) | closed (light: open) |
+//! | `Manipulate` | gripping (`w` in the band, within 5 cm of the handle in xy, 8 cm along it); for the light, around its tip (depth > −1 cm, or > −3.5 cm once it turns) | subtask's motion (below) | closed (light: open) |
 //! | `Release` | finished (`p` ≥ finish, or ≥ finish − 0.1 with `w` above the band or `p` falling), fingers not yet open (`w` < 0.07), near the handle | hold | open |
 //! | `Retreat` | finished, within the retreat radius of the handle, not yet backed off | handle + retreat depth·ŷ | open |
 //! | `Home` | `p` ≥ finish, clear of the handle | joint-space home | open |
@@ -33,6 +34,9 @@ use serde::{Deserialize, Serialize};
 /// A phase of a subtask's state machine (see the module docs).
 #[derive(Debug, Clone, Copy, PartialEq, Eq, Hash, Serialize, Deserialize)]
 pub enum KitchenPhase {
+    /// Slide cabinet: move under the pre-grasp point at a safe height (below the wall
+    /// cabinets' doors) before rising to it.
+    PrePreGrasp,
     /// Move in front of the handle.
     PreGrasp,
     /// Move onto the handle along +y.
@@ -95,8 +99,6 @@ const OPEN_WIDTH: f64 = 0.07;
 struct Params {
     /// Depth of the pre-grasp point (m, < 0).
     pre_depth: f64,
-    /// Approach only while the progress is below this.
-    approach_gate: f64,
     /// Manipulation done at this progress.
     finish: f64,
     /// Retreat depth (m, < 0) and the radius within which the expert retreats first (until it
@@ -108,37 +110,31 @@ fn params(task: Subtask) -> Params {
     match task {
         Subtask::Light => Params {
             pre_depth: -0.12,
-            approach_gate: 0.2,
             finish: 0.55,
             retreat: (-0.15, 0.12),
         },
         Subtask::Slide => Params {
             pre_depth: -0.10,
-            approach_gate: 0.10,
             finish: 0.30,
             retreat: (-0.15, 0.12),
         },
         Subtask::Hinge => Params {
             pre_depth: -0.14,
-            approach_gate: 0.84,
             finish: 1.25,
             retreat: (-0.15, 0.2),
         },
         Subtask::Microwave => Params {
             pre_depth: -0.14,
-            approach_gate: 0.3,
             finish: 0.62,
             retreat: (-0.15, 0.12),
         },
         Subtask::TopKnob | Subtask::BottomKnob => Params {
             pre_depth: -0.12,
-            approach_gate: 0.3,
             finish: 0.78,
             retreat: (-0.15, 0.12),
         },
         Subtask::Kettle => Params {
             pre_depth: -0.14,
-            approach_gate: f64::INFINITY,
             finish: 1.0,
             retreat: (-0.20, 0.14),
         },
@@ -186,6 +182,11 @@ const KETTLE_CARRY_Z: f64 = 1.72;
 
 /// The light's push depth (m): the pads straddle the lever 2 cm behind its tip.
 const LIGHT_DEPTH: f64 = 0.02;
+
+/// Height (m) at which the slide expert moves under its pre-grasp point: the original's home
+/// height + 0.3, below the hinge cabinet's doors (an open right door would block a straight
+/// path).
+const SLIDE_TRANSIT_Z: f64 = 2.325;
 
 /// Grasp depth (m) on the door and kettle handles: the handle's axis 5 mm palm-side of the
 /// pads' centre, so a pull keeps it between the pads.
@@ -249,7 +250,9 @@ pub fn command(task: Subtask, scene: &Scene) -> (KitchenPhase, Command) {
     let gripping = w >= band_lo && w <= band_hi && d.x.hypot(d.y) < 0.05 && d.z.abs() < 0.08;
     let at_handle = lateral < 0.02 && depth > -0.008 && depth < 0.025;
     if task == Subtask::Light {
-        if lateral < 0.045 && depth > -0.01 && depth < 0.05 {
+        // At the tip (or, once the lever has started to turn, still around it).
+        let engaged = depth > -0.01 || (depth > -0.035 && p > 0.02);
+        if lateral < 0.045 && engaged && depth < 0.05 {
             // Push the tip along its arc (radius 0.0813 about the root, toward −x).
             let angle = scene.q[17];
             let tangent = yaw(angle) * Vector3::new(-0.075, -0.0315, 0.0).normalize();
@@ -318,7 +321,14 @@ pub fn command(task: Subtask, scene: &Scene) -> (KitchenPhase, Command) {
         );
     }
     // Not lined up (or the fingers closed on nothing): back to the pre-grasp point, open.
-    let _ = par.approach_gate;
+    let pre = h + Vector3::new(0.0, par.pre_depth, 0.0);
+    if task == Subtask::Slide && (ee.x - pre.x).hypot(ee.y - pre.y) > 0.03 {
+        let under = Vector3::new(pre.x, pre.y, SLIDE_TRANSIT_Z.min(pre.z));
+        return (
+            KitchenPhase::PrePreGrasp,
+            pose(under, approach, Fingers::Open),
+        );
+    }
     (
         KitchenPhase::PreGrasp,
         pose(

@@ -3,7 +3,7 @@
 //!
 //! Frames: every subtask is approached along world +y (the robot faces +y), in the approach
 //! orientation [`approach_rotation`] (tool z along world +y, fingers opening along world x, as
-//! the original's home orientation). `depth` = (ee − handle)·ŷ, `lateral` = the distance in the
+//! the original's home orientation; for the kettle yawed by −0.4 rad). `depth` = (ee − handle)·ŷ, `lateral` = the distance in the
 //! xz plane. The phases, by the subtask's *progress* `p` (its joint, signed so that opening
 //! increases it), the finger gap `w` and the end effector's offset from the handle:
 //!
@@ -83,6 +83,13 @@ pub fn approach_rotation() -> Rotation3<f64> {
         0.0, 0.0, 1.0, //
         1.0, 0.0, 0.0,
     ))
+}
+
+/// The kettle's grasp orientation: the approach orientation yawed by −0.4 rad (the tool
+/// points to +x+y). Straight along +y the wrist (joint 7) reaches its limit near the kettle and
+/// cannot hold the orientation while carrying it.
+fn kettle_rotation() -> Rotation3<f64> {
+    yaw(-0.4) * approach_rotation()
 }
 
 /// Grip band of the finger gap (m) while holding a handle, per subtask.
@@ -224,7 +231,11 @@ pub fn command(task: Subtask, scene: &Scene) -> (KitchenPhase, Command) {
     let p = progress(task, &scene.q);
     let pose =
         |pos: Vector3<f64>, rot: Rotation3<f64>, fingers| Command::Pose { pos, rot, fingers };
-    let approach = approach_rotation();
+    let approach = if task == Subtask::Kettle {
+        kettle_rotation()
+    } else {
+        approach_rotation()
+    };
 
     // Finished: at the finish, or near it with the fingers already opened past the grip band
     // or the joint springing back (a door that rebounds a little at the release does not call
@@ -367,7 +378,7 @@ fn kettle_carry(scene: &Scene) -> (KitchenPhase, Command) {
         phase,
         Command::Pose {
             pos: target,
-            rot: approach_rotation(),
+            rot: kettle_rotation(),
             fingers: Fingers::Closed,
         },
     )

@@ -8,7 +8,11 @@
 //! `hinge`), `all` (each subtask alone; the default) or `chain` (the seeded 4-subtask plans).
 //! Alone, an episode succeeds when the subtask is done and the arm is back home (the stage
 //! advances) within `STEPS` (default 200); chained, when the env's success test holds within
-//! `STEPS` (default 280). `-v` prints each episode's phases.
+//! `STEPS` (default 280). Episode `k` uses seed `k` (observation noise; the plan, chained).
+//! `-v` prints each episode's phases; the environment variable `KITCHEN_TRACE` prints every
+//! step's phase and state, `KITCHEN_CONTACTS` (alone) every step's contacts. The chained run
+//! reports how many episodes the expert's phase record flags as oscillating (re-entered a
+//! phase it had left), the episodes demo generation would discard.
 
 use olx_core::env::Env;
 use olx_core::stats::{wilson_interval, Z_95};

@@ -3,27 +3,34 @@
 //!
 //! Frames: every subtask is approached along world +y (the robot faces +y), in the approach
 //! orientation [`approach_rotation`] (tool z along world +y, fingers opening along world x, as
-//! the original's home orientation; for the kettle yawed by −0.4 rad). `depth` = (ee − handle)·ŷ, `lateral` = the distance in the
-//! xz plane. The phases, by the subtask's *progress* `p` (its joint, signed so that opening
-//! increases it), the finger gap `w` and the end effector's offset from the handle:
+//! the original's home orientation; for the kettle yawed by −0.4 rad). `depth` =
+//! (ee − handle)·ŷ, `lateral` = the distance in the xz plane. The phases, by the subtask's
+//! *progress* `p` ([`progress`]: its joint, signed so that doing the task increases it), the
+//! finger gap `w` and the end effector's offset from the handle:
 //!
 //! | phase | when | target | fingers |
 //! |---|---|---|---|
 //! | `PrePreGrasp` | slide only: more than 3 cm (xy) from the pre-grasp point | under it at z 2.325 | open |
 //! | `PreGrasp` | not lined up | handle + pre-grasp depth·ŷ | open |
-//! | `Grasp` | lined up (lateral < 2 cm, or 3.5 cm past the pre-grasp point; depth ≥ pre-grasp − 3 cm) | the handle | open |
+//! | `Grasp` | lined up (lateral < 2 cm, or 3.5 cm past the pre-grasp point; depth ≥ pre-grasp − 3 cm) | the handle (door and kettle handles 5 mm deeper) | open |
 //! | `Close` | at the handle (lateral < 2 cm, depth −0.8 to +2.5 cm), `w` above the grip band | the handle | closed |
-//! | `Manipulate` | gripping (`w` in the band, within 5 cm of the handle in xy, 8 cm along it); for the light, around its tip (depth > −1 cm, or > −3.5 cm once it turns) | subtask's motion (below) | closed (light: open) |
-//! | `Release` | finished (`p` ≥ finish, or ≥ finish − 0.1 with `w` above the band or `p` falling), fingers not yet open (`w` < 0.07), near the handle | hold | open |
+//! | `Manipulate` | gripping (`w` in the band, within 5 cm of the handle in xy, 8 cm along it); for the light, around its tip (depth > −1 cm, or > −3.5 cm once it turns) | the subtask's motion (below) | closed (light: open) |
+//! | `Lift`, `Carry`, `Lower` | kettle gripped (see [`KitchenPhase::Lift`]) | kettle to 1.72 m, over its goal, down | closed |
+//! | `Release` | finished (`p` ≥ finish, or ≥ finish − 0.1 with `w` above the band or `p` falling), `w` < 0.07, within 6 cm of the handle | hold | open |
 //! | `Retreat` | finished, within the retreat radius of the handle, not yet backed off | handle + retreat depth·ŷ | open |
-//! | `Home` | `p` ≥ finish, clear of the handle | joint-space home | open |
+//! | `Home` | finished, clear of the handle | joint-space home | open |
+//!
+//! Finish (progress): light 0.55 rad, slide 0.30 m, hinge 1.25 rad, microwave 0.62 rad, knobs
+//! 0.78 rad, kettle resting within 8 cm (xy) of its goal — each inside the subtask's 0.3 goal
+//! ball. Grip bands: knobs 0.008–0.06 m, handles 0.02–0.055 m.
 //!
 //! Motions: light — push the lever tip 10 cm along its arc toward −x with the open fingers;
 //! slide — the handle + 7 cm along +x, the tool yawing to −45° over the first 25 cm; hinge —
 //! the handle's point on its arc 0.35 rad further open about the door's hinge, the tool yawed
-//! with the door less 0.7 rad; microwave — the same with 0.25 rad, yawed with the door; knobs — hold the
-//! knob's point and roll the tool about world +y, 20° ahead of its current orientation. The kettle has its
-//! own phases ([`KitchenPhase::Lift`], [`KitchenPhase::Carry`], [`KitchenPhase::Lower`]).
+//! with the door less 0.7 rad (so the pull presses the handle into a pad); microwave — the
+//! same with 0.25 rad, the tool yawed with the door; knobs — hold the knob's point and roll the
+//! tool about world +y, 20° ahead of its current orientation; kettle — lift, carry, lower
+//! ([`KitchenPhase::Lift`], [`KitchenPhase::Carry`], [`KitchenPhase::Lower`]).
 
 use super::control::Fingers;
 use super::scene::Scene;
@@ -45,11 +52,12 @@ pub enum KitchenPhase {
     Close,
     /// Open, turn, slide or push.
     Manipulate,
-    /// Kettle: lift it.
+    /// Kettle: lift it (while its origin is more than 5 cm below the carry height 1.72 m).
     Lift,
-    /// Kettle: carry it over its goal.
+    /// Kettle: carry it over its goal at the carry height.
     Carry,
-    /// Kettle: set it down.
+    /// Kettle: set it down (within 4 cm of the goal in xy, or 8 cm once 3 cm below the carry
+    /// height).
     Lower,
     /// Open the fingers.
     Release,

@@ -15,6 +15,10 @@
 //! finger, with the original's force limits and joint damping) then track the targets for the
 //! 40 physics steps. These are the original's actuators, not a PD computed here (see the
 //! MJCF's header): the env keeps no controller state, the physics state is the whole state.
+//! With joint damping 100 and kp 870 (time constant 0.115 s) a joint covers about half of its
+//! target step within the 0.08 s, as in the original; and since every step integrates from the
+//! observed position, a zero action lets the arm sag under gravity (the expert adds a gravity
+//! feed-forward).
 //!
 //! Observation: `proprio` (9) = the robot's joint positions plus uniform noise
 //! (±[`KitchenNoise::robot`] = ±0.01 by default, the original's `robot_noise_ratio` 0.1 ×

@@ -41,6 +41,8 @@
   <option timestep="0.002" integrator="Euler" gravity="0 0 -9.81" cone="elliptic" impratio="10"/>
   <size nconmax="300" njmax="1000"/>
 
+  <!-- No shadow map, no multisampling, one directional light: cheap offscreen frames on CPU
+       renderers (the policy images are 96x96 to 320x240). -->
   <visual>
     <global offwidth="640" offheight="480"/>
     <quality shadowsize="0" offsamples="0"/>

@@ -12,6 +12,16 @@
 //! and a command, an end-effector target or the joint-space return home, which the
 //! controllers ([`control`]) turn into the env's 9-D action.
 //!
+//! **Differences from the authors' expert** (their numbers where the scene allows): the light
+//! lever is pushed between the open fingers rather than grasped; the slide and hinge approaches
+//! avoid an open hinge door (slide: under its pre-grasp point first); the door pulls yaw the
+//! tool with the door (hinge: 0.7 rad past it, so the handle presses into a pad); the kettle is
+//! grasped by its left post mid-height with the tool yawed −0.4 rad and carried at 1.72 m;
+//! the authors' "approach only while" gates are replaced by the finish hysteresis (a joint that
+//! springs back after the release does not call the grasp back). The differential IK is
+//! olx-core's [`olx_core::control::DiffIk`]: the authors' damped least squares (damping 0.1)
+//! whenever it respects the joint limits, a Clarabel QP otherwise.
+//!
 //! **Markovian.** [`Expert::act`] is a function of the newest observation alone (a forward
 //! pass of the model at its state; no noise, no stored state), so a fresh expert given that
 //! frame acts identically (tested). The expert also *records* the phases it passes through,

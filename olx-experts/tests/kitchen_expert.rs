@@ -1,4 +1,5 @@
-//! The Markovian Kitchen expert: it completes a subtask and returns home (the stage advances),
+//! The Markovian Kitchen expert: it completes a subtask (light, slide, kettle) and returns home
+//! (the stage advances),
 //! is re-creatable from the newest frame (Markovian) and deterministic, stays within the
 //! action spec, and its phase record flags re-entered phases.
 
@@ -78,6 +79,27 @@ fn slide_cabinet_is_opened_and_the_arm_returns_home() {
         "the stage did not advance in {} steps",
         obs.len() - 1
     );
+}
+
+#[test]
+fn kettle_is_carried_to_the_back_burner_and_the_arm_returns_home() {
+    let (obs, _, advanced, expert) = run(Subtask::Kettle, 6, 160);
+    assert!(
+        advanced,
+        "the stage did not advance in {} steps",
+        obs.len() - 1
+    );
+    let q = &obs.last().unwrap().privileged[21..51];
+    assert!(Subtask::Kettle.is_done(q), "kettle at {:?}", &q[23..30]);
+    let phases: Vec<KitchenPhase> = expert.visited().iter().map(|v| v.1).collect();
+    for p in [
+        KitchenPhase::Lift,
+        KitchenPhase::Carry,
+        KitchenPhase::Lower,
+        KitchenPhase::Release,
+    ] {
+        assert!(phases.contains(&p), "{p:?} missing from {phases:?}");
+    }
 }
 
 #[test]

@@ -7,7 +7,9 @@
 //! 0.08 s step, the Clarabel QP otherwise). Gravity feed-forward: `q̇ += qfrc_bias/(kp·0.08)`, so
 //! the env's position target `q + 0.08·q̇` leads the joint by the servo's sag. Fingers:
 //! `q̇ = 25·(target − q)` (target 0.04 open, 0 closed: the servo saturates and squeezes).
-//! Home: `q̇ = clip(4·(q_home − q), ±1.5) + feed-forward`, fingers open. Action = `clip(q̇/2, ±1)`.
+//! Home: `q̇ = clip(4·(q_home − q), ±1.5) + feed-forward`, fingers open. The arm's velocities
+//! (not the feed-forward) are doubled ([`SERVO_LAG_GAIN`], added: the servos follow a target
+//! step only halfway within a control step). Action = `clip(q̇/2, ±1)`.
 
 use super::scene::Scene;
 use olx_core::control::nalgebra::{Rotation3, SMatrix, Vector3};
@@ -18,6 +20,10 @@ use olx_tasks::kitchen::RESET_ARM_QPOS;
 pub const SERVO_KP: [f64; 7] = [870.0, 870.0, 870.0, 870.0, 120.0, 120.0, 120.0];
 /// Control period (s).
 pub const DT: f64 = 0.08;
+/// Factor on the arm's joint velocities (not the feed-forward): the servos (time constant
+/// damping/kp = 0.115 s) cover about half of a step's target in 0.08 s, so the expert asks for
+/// twice the velocity it wants.
+pub const SERVO_LAG_GAIN: f64 = 2.0;
 /// Velocity per unit action (rad/s), the env's default `velocity_scale`.
 pub const ACTION_SCALE: f64 = 2.0;
 
@@ -84,7 +90,7 @@ fn to_action(arm: [f64; 7], scene: &Scene, fingers: Fingers) -> Vec<f64> {
     (0..9)
         .map(|i| {
             let qd = if i < 7 {
-                arm[i] + scene.bias[i] / (SERVO_KP[i] * DT)
+                SERVO_LAG_GAIN * arm[i] + scene.bias[i] / (SERVO_KP[i] * DT)
             } else {
                 f[i - 7]
             };

@@ -12,9 +12,9 @@
 //! |---|---|---|---|
 //! | `PrePreGrasp` | slide only: more than 3 cm (xy) from the pre-grasp point | under it at z 2.325 | open |
 //! | `PreGrasp` | not lined up | handle + pre-grasp depth·ŷ | open |
-//! | `Grasp` | lined up (lateral < 2 cm, or 3.5 cm past the pre-grasp point; depth ≥ pre-grasp − 3 cm) | the handle (door and kettle handles 5 mm deeper) | open |
+//! | `Grasp` | lined up (lateral < 2 cm, or < 3.5 cm within 5 mm of the pre-grasp depth or past it; depth ≥ pre-grasp − 1.5 cm) | the handle (door and kettle handles 5 mm deeper) | open |
 //! | `Close` | at the handle (lateral < 2 cm, depth −0.8 to +2.5 cm), `w` above the grip band | the handle | closed |
-//! | `Manipulate` | gripping (`w` in the band, within 5 cm of the handle in xy, 8 cm along it); for the light, around its tip (depth > −1 cm, or > −3.5 cm once it turns) | the subtask's motion (below) | closed (light: open) |
+//! | `Manipulate` | gripping (`w` in the band, within 5 cm of the handle in xy, 8 cm along it); for the light, around its tip (depth > −1 cm, or > −3.5 cm once it turns or the push has begun, the tool 1.2 cm toward −x) | the subtask's motion (below) | closed (light: open) |
 //! | `Lift`, `Carry`, `Lower` | kettle gripped (see [`KitchenPhase::Lift`]) | kettle to 1.72 m, over its goal, down | closed |
 //! | `Release` | finished (`p` ≥ finish, or ≥ finish − 0.1 with `w` above the band or `p` falling), `w` < 0.07, within 6 cm of the handle | hold | open |
 //! | `Retreat` | finished, within the retreat radius of the handle, not yet backed off | handle + retreat depth·ŷ | open |
@@ -26,9 +26,9 @@
 //!
 //! Motions: light — push the lever tip 10 cm along its arc toward −x with the open fingers;
 //! slide — the handle + 7 cm along +x, the tool yawing to −45° over the first 25 cm; hinge —
-//! the handle's point on its arc 0.35 rad further open about the door's hinge, the tool yawed
-//! with the door less 0.7 rad (so the pull presses the handle into a pad); microwave — the
-//! same with 0.25 rad, the tool yawed with the door; knobs — hold the knob's point and roll the
+//! the handle's point on its arc 0.35 rad further open about the door's hinge (the target at
+//! most 2.5 cm from the tool), the tool yawed with the door less 0.7 rad (so the pull presses
+//! the handle into a pad; the orientation target at most 0.1 rad from the tool's); microwave — the same with 0.25 rad, the tool yawed with the door; knobs — hold the knob's point and roll the
 //! tool about world +y, 20° ahead of its current orientation; kettle — lift, carry, lower
 //! ([`KitchenPhase::Lift`], [`KitchenPhase::Carry`], [`KitchenPhase::Lower`]).
 
@@ -221,6 +221,36 @@ fn microwave_anchor() -> Vector3<f64> {
     Vector3::new(-0.85, 0.725, 0.0) + r * Vector3::new(-0.347, -0.175, 0.0)
 }
 
+/// Largest distance (m) of a door pull's target from the tool: the pulls run at up to
+/// 8·0.025 = 0.2 m/s, half the free-space speed (faster, the handle slips out of the grip).
+const DOOR_STEP: f64 = 0.025;
+
+/// Largest rotation (rad) of the hinge pull's orientation target from the tool's: the yaw
+/// past the door is taken on gradually (at once, it twists the handle out of the grip).
+const DOOR_TURN: f64 = 0.1;
+
+/// `target`, turned back toward `from` to within `max` (rad) of it (about the same axis).
+fn turn_toward(from: &Rotation3<f64>, target: &Rotation3<f64>, max: f64) -> Rotation3<f64> {
+    let delta = target * from.transpose();
+    let angle = delta.angle();
+    if angle > max {
+        Rotation3::from_scaled_axis(delta.scaled_axis() * (max / angle)) * from
+    } else {
+        *target
+    }
+}
+
+/// `target`, moved to within `max` (m) of `from` along the line between them.
+fn toward(from: Vector3<f64>, target: Vector3<f64>, max: f64) -> Vector3<f64> {
+    let d = target - from;
+    let n = d.norm();
+    if n > max {
+        from + d * (max / n)
+    } else {
+        target
+    }
+}
+
 /// The point `p` turned by `angle` about the vertical axis through `anchor` (xy).
 fn about(anchor: Vector3<f64>, p: Vector3<f64>, angle: f64) -> Vector3<f64> {
     let a = Vector3::new(anchor.x, anchor.y, p.z);
@@ -270,7 +300,7 @@ pub fn command(task: Subtask, scene: &Scene) -> (KitchenPhase, Command) {
     let at_handle = lateral < 0.02 && depth > -0.008 && depth < 0.025;
     if task == Subtask::Light {
         // At the tip (or, once the lever has started to turn, still around it).
-        let engaged = depth > -0.01 || (depth > -0.035 && p > 0.02);
+        let engaged = depth > -0.01 || (depth > -0.035 && (p > 0.02 || ee.x < h.x - 0.012));
         if lateral < 0.045 && engaged && depth < 0.05 {
             // Push the tip along its arc (radius 0.0813 about the root, toward −x).
             let angle = scene.q[17];
@@ -297,15 +327,15 @@ pub fn command(task: Subtask, scene: &Scene) -> (KitchenPhase, Command) {
                 // Yawed 0.7 rad past the door, so the pull along the arc presses the
                 // handle into the trailing pad rather than out between the fingertips.
                 pose(
-                    about(anchor, h, 0.35),
-                    yaw(q - 0.7) * approach,
+                    toward(ee, about(anchor, h, 0.35), DOOR_STEP),
+                    turn_toward(&scene.ee_rot, &(yaw(q - 0.7) * approach), DOOR_TURN),
                     Fingers::Closed,
                 )
             }
             Subtask::Microwave => {
                 let q = scene.q[22];
                 pose(
-                    about(microwave_anchor(), h, -0.25),
+                    toward(ee, about(microwave_anchor(), h, -0.25), DOOR_STEP),
                     yaw(q) * approach,
                     Fingers::Closed,
                 )
@@ -327,9 +357,9 @@ pub fn command(task: Subtask, scene: &Scene) -> (KitchenPhase, Command) {
         Subtask::TopKnob | Subtask::BottomKnob => 0.0,
         _ => HANDLE_DEPTH,
     };
-    // Lined up: within 2 cm of the approach line, 3.5 cm once past the pre-grasp point.
-    let lined_up = lateral < 0.02 || (lateral < 0.035 && depth > par.pre_depth + 0.01);
-    if lined_up && depth >= par.pre_depth - 0.03 && w > OPEN_WIDTH - 0.01 {
+    // Lined up: within 2 cm of the approach line, 3.5 cm once (nearly) at the pre-grasp depth.
+    let lined_up = lateral < 0.02 || (lateral < 0.035 && depth > par.pre_depth - 0.005);
+    if lined_up && depth >= par.pre_depth - 0.015 && w > OPEN_WIDTH - 0.01 {
         return (
             KitchenPhase::Grasp,
             pose(

@@ -18,7 +18,10 @@
 //! tool with the door (hinge: 0.7 rad past it, so the handle presses into a pad); the kettle is
 //! grasped by its left post mid-height with the tool yawed −0.4 rad and carried at 1.72 m;
 //! the authors' "approach only while" gates are replaced by the finish hysteresis (a joint that
-//! springs back after the release does not call the grasp back). The differential IK is
+//! springs back after the release does not call the grasp back); the arm's velocity commands
+//! are doubled to make up for the servos' lag ([`control::SERVO_LAG_GAIN`]), and the door pulls
+//! are capped (target within 2.5 cm of the tool; the hinge's orientation within 0.1 rad) so
+//! the faster arm does not tear the handle out of the grip. The differential IK is
 //! olx-core's [`olx_core::control::DiffIk`]: the authors' damped least squares (damping 0.1)
 //! whenever it respects the joint limits, a Clarabel QP otherwise.
 //!

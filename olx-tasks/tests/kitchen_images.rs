@@ -57,7 +57,10 @@ fn scene_and_wrist_cameras_render_distinct_frames_that_follow_the_arm() {
     // The wrist camera moves with the hand.
     let mut moved = obs.clone();
     for _ in 0..5 {
-        moved = env.step(&[0.5, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0]).unwrap().obs;
+        moved = env
+            .step(&[0.5, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0])
+            .unwrap()
+            .obs;
     }
     assert_ne!(moved.images[1].rgb, obs.images[1].rgb);
     assert_eq!(env.observation().unwrap(), moved);

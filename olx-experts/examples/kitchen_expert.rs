@@ -112,7 +112,7 @@ fn chain(episodes: u64, steps: usize, verbose: bool) {
     };
     let mut env = Kitchen::with_model(config, model.clone()).unwrap();
     let mut expert = KitchenExpert::new(&model).unwrap();
-    let (mut wins, mut oscillations) = (0u64, 0u64);
+    let (mut wins, mut oscillations, mut win_steps) = (0u64, 0u64, 0usize);
     for seed in 0..episodes {
         let mut history = vec![env.reset(seed).unwrap()];
         expert.reset(seed);
@@ -143,6 +143,9 @@ fn chain(episodes: u64, steps: usize, verbose: bool) {
         }
         let (success, failure) = last.unwrap();
         wins += u64::from(success);
+        if success {
+            win_steps += env.steps();
+        }
         oscillations += u64::from(expert.oscillated());
         if verbose || !success {
             println!(
@@ -162,10 +165,12 @@ fn chain(episodes: u64, steps: usize, verbose: bool) {
     let ci = wilson_interval(wins, episodes, Z_95);
     let (lo, hi) = (ci.low, ci.high);
     println!(
-        "chain ({steps} steps): {wins}/{episodes} = {:.1}% (95% CI {:.1}–{:.1}%), oscillated {oscillations}",
+        "chain ({steps} steps): {wins}/{episodes} = {:.1}% (95% CI {:.1}–{:.1}%), oscillated \
+         {oscillations}, successes after {:.0} steps on average",
         100.0 * wins as f64 / episodes as f64,
         100.0 * lo,
-        100.0 * hi
+        100.0 * hi,
+        win_steps as f64 / wins.max(1) as f64
     );
 }
 

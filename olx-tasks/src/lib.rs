@@ -11,4 +11,5 @@
 pub mod camera;
 pub mod furniture;
 pub mod gear;
+pub mod kitchen;
 pub mod pusht;

@@ -7,15 +7,19 @@
 //!   sticky transitions, latent-count alignment maneuvers, idle pauses), each switchable in
 //!   [`pusht::NonMarkovianConfig`].
 //! - [`gear::MarkovianGearExpert`]: IsaacLab's scripted GearInsertion state machine, recomputed
-//!   from the newest observation (optional per-step target and action noise).
+//!   from the newest observation (optional per-step target and action noise), and
+//!   [`gear::NonMarkovianGearExpert`], its non-Markovian variant.
+//! - [`furniture::MarkovianOneLegExpert`] and [`furniture::NonMarkovianOneLegExpert`]:
+//!   FurnitureSimOneLeg's pre-assembly, insertion and screw state machines, Markovian and with
+//!   FurnitureBench's non-Markovian injections.
+//! - [`kitchen::KitchenExpert`]: the seven Kitchen subtask state machines chained by
+//!   return-to-home, with the oscillation flag the originals discard episodes by.
 //! - [`rollout::run_episode`]: one seeded expert episode in an [`olx_core::env::Env`].
 //! - [`demos::generate`]: seeded demos across threads (rayon), successful episodes only;
 //!   [`demos::generate_with`] executes them with [`noise::ExecutionNoise`] ("record clean,
 //!   execute noisy").
 //!
-//! Still to come: the Markovian FSM experts of the other Panda scenes, their non-Markovian variants
-//! (the same injections plus a sequential stored FSM state), Kitchen's chained subtask
-//! experts, HG-DAgger corrections.
+//! Still to come: Kitchen's non-Markovian variant, HG-DAgger corrections.
 
 pub mod demos;
 pub mod expert;

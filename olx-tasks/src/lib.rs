@@ -2,11 +2,13 @@
 //!
 //! - [`pusht`]: Push-T (variants M and D) on `models/pusht.xml`.
 //! - [`gear`]: GearInsertion (Panda, OSC, 30 Hz) on `models/gear_insertion.xml`.
+//! - [`furniture`]: FurnitureSimOneLeg (Panda, OSC, 0.05 s steps, a helical stud coupling) on
+//!   `models/furniture_one_leg.xml`.
+//! - [`kitchen`]: Franka Kitchen (position servos, 12.5 Hz joint-velocity actions, seven
+//!   subtasks, a 4-subtask plan per episode) on `models/kitchen.xml`.
 //! - [`camera`]: image observations (feature `render`) shared by the scenes.
 //!
-//! Still to come: `FurnitureOneLeg`, `Kitchen` and the ARX-5 bimanual scenes
-//! (`SinglePillDispense`, `SlipIntoBaggie`), each with its reset distribution, observation and
-//! action specs, success test and time limit, on top of `olx-core`'s MuJoCo wrapper.
+//! Still to come: the ARX-5 bimanual scenes (`SinglePillDispense`, `SlipIntoBaggie`).
 
 pub mod camera;
 pub mod furniture;

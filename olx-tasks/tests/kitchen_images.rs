@@ -2,13 +2,13 @@
 //! without the `render` feature.
 
 use olx_core::env::EnvError;
-use olx_tasks::kitchen::{load_model, Kitchen, KitchenConfig, KitchenImages};
+use olx_tasks::kitchen::{load_model, ImageObsConfig, Kitchen, KitchenConfig};
 
-fn small() -> KitchenImages {
-    KitchenImages {
+fn small() -> ImageObsConfig {
+    ImageObsConfig {
         width: 64,
         height: 48,
-        ..KitchenImages::default()
+        ..ImageObsConfig::default()
     }
 }
 
@@ -27,7 +27,7 @@ fn images_without_the_render_feature_are_an_error() {
 
 #[test]
 fn unknown_camera_is_rejected_at_construction() {
-    let cfg = KitchenConfig::default().with_images(KitchenImages {
+    let cfg = KitchenConfig::default().with_images(ImageObsConfig {
         cameras: vec!["overhead".into()],
         ..small()
     });

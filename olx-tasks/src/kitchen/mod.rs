@@ -56,6 +56,7 @@ pub mod subtask;
 pub use subtask::{is_success, Plan, Subtask, SubtaskSet};
 
 use crate::camera::CameraRig;
+pub use crate::camera::ImageObsConfig;
 use olx_core::env::{ArraySpec, Env, EnvError, EnvSpec, EnvState, Observation, Step};
 use olx_core::mj::{self, Data, Model, SiteId};
 use rand::{RngExt, SeedableRng};
@@ -89,29 +90,10 @@ pub fn load_model() -> Result<Arc<Model>, mj::Error> {
     Ok(Arc::new(Model::from_xml_str(MODEL_XML, None)?))
 }
 
-/// Which cameras a Kitchen observation renders, and at what size. The MJCF's cameras are
-/// `scene_cam` (the original's camera 2), `left_cap` and `wrist` (on the hand).
-#[derive(Debug, Clone, PartialEq, Eq, Serialize, Deserialize)]
-#[serde(default)]
-pub struct KitchenImages {
-    /// Image width in pixels (at most 640).
-    pub width: u32,
-    /// Image height in pixels (at most 480).
-    pub height: u32,
-    /// MJCF camera names, in the order of `Observation::images`.
-    pub cameras: Vec<String>,
-}
-
-impl Default for KitchenImages {
-    /// The laptop preset: 96 × 96, the scene and wrist cameras (the authors' two views).
-    fn default() -> Self {
-        Self {
-            width: 96,
-            height: 96,
-            cameras: vec!["scene_cam".into(), "wrist".into()],
-        }
-    }
-}
+/// The cameras of [`ImageObsConfig::default`]'s laptop preset, in observation order: the
+/// MJCF's `scene_cam` (the original's camera 2) and `wrist` (on the hand), the authors' two
+/// views. The model also has `left_cap`.
+pub const DEFAULT_CAMERAS: [&str; 2] = ["scene_cam", "wrist"];
 
 /// Amplitudes of the uniform observation noise (rad or m, per entry).
 #[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
@@ -163,7 +145,7 @@ pub struct KitchenConfig {
     pub end_on_success: bool,
     /// Camera images in every observation (needs olx-tasks' `render` feature); `None` (the
     /// default) for state-only observations.
-    pub images: Option<KitchenImages>,
+    pub images: Option<ImageObsConfig>,
 }
 
 impl Default for KitchenConfig {
@@ -183,7 +165,7 @@ impl Default for KitchenConfig {
 
 impl KitchenConfig {
     /// The same config with image observations `images` (builder style).
-    pub fn with_images(mut self, images: KitchenImages) -> Self {
+    pub fn with_images(mut self, images: ImageObsConfig) -> Self {
         self.images = Some(images);
         self
     }
@@ -285,12 +267,11 @@ impl Kitchen {
         let ee = model.site(EE_SITE)?;
         model.key("home")?;
         let cameras = match &config.images {
-            Some(im) => Some(CameraRig::new(
+            Some(im) => Some(CameraRig::from_config(
                 "KitchenConfig.images",
                 &model,
-                im.width,
-                im.height,
-                &im.cameras,
+                im,
+                &DEFAULT_CAMERAS,
             )?),
             None => None,
         };

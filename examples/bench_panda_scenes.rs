@@ -9,8 +9,9 @@
 //! an episode while the env logs the controls it writes at every physics step; only the
 //! `Env::step` calls are timed (the OSC, the gripper drive, the success test and the
 //! observation included). The baseline then restores the episode's reset state into a bare
-//! `Data` and replays those controls with raw `mj_step`: the very same trajectory (its final
-//! `qpos` is checked bit for bit) without any controller. Reported: median control steps/s and
+//! `Data` and replays those controls with raw `mj_step`, plus the one `mj_forward` per control
+//! step that the env also runs for its observation (it moves the solver's warm start): the very
+//! same trajectory (its final `qpos` is checked bit for bit) without any controller. Reported: median control steps/s and
 //! physics steps/s of the env, the replay's physics steps/s, their ratio, and how often the
 //! Clarabel QP ran instead of the closed-form OSC (a torque or joint limit would have bound).
 
@@ -75,17 +76,26 @@ fn run_episode(
 }
 
 /// Replays `ep`'s controls from its reset state with raw `mj_step`; seconds and final qpos.
-fn replay(data: &mut Data, ep: &Episode) -> Result<(f64, Vec<f64>), Box<dyn std::error::Error>> {
+fn replay(
+    data: &mut Data,
+    ep: &Episode,
+    substeps: usize,
+) -> Result<(f64, Vec<f64>), Box<dyn std::error::Error>> {
     data.restore(&ep.start)?;
     let nu = data.model().nu();
     let ctrls = ep.log.ctrls.as_deref().unwrap_or_default();
     let m = data.model().as_raw();
     let t = Instant::now();
-    for c in ctrls.chunks_exact(nu) {
-        data.ctrl_mut().copy_from_slice(c);
-        // SAFETY: model and data are valid and belong together; the env stepped this very
-        // trajectory without mju_error.
-        unsafe { sys::mj_step(m, data.as_raw_mut()) };
+    for control_step in ctrls.chunks(nu * substeps) {
+        for c in control_step.chunks_exact(nu) {
+            data.ctrl_mut().copy_from_slice(c);
+            // SAFETY: model and data are valid and belong together; the env stepped this very
+            // trajectory without mju_error.
+            unsafe { sys::mj_step(m, data.as_raw_mut()) };
+        }
+        // The env's `mj_forward` for the observation (it also moves the solver's warm start).
+        // SAFETY: as above.
+        unsafe { sys::mj_forward(m, data.as_raw_mut()) };
     }
     Ok((t.elapsed().as_secs_f64(), data.qpos().to_vec()))
 }
@@ -96,11 +106,12 @@ fn main() -> Result<(), Box<dyn std::error::Error>> {
     let rounds: usize = args.next().map_or(Ok(3), |s| s.parse())?;
     let mut env = GearInsertion::new()?;
     let mut expert = MarkovianGearExpert::new();
-    let mut raw = Data::new(&olx::tasks::gear::load_model()?)?;
+    // The same compiled model: snapshots restore only into data of the model they came from.
+    let mut raw = Data::new(env.data().model())?;
     let substeps = env.config().substeps;
     println!(
         "GearInsertion: {episodes} Markovian-expert episodes × {rounds} rounds, \
-         {substeps} physics steps of {} ms per control step",
+         {substeps} physics steps of {:.3} ms per control step",
         1e3 * env.data().model().timestep()
     );
     let (mut env_rates, mut raw_rates, mut ctrl_rates) = (Vec::new(), Vec::new(), Vec::new());
@@ -109,7 +120,7 @@ fn main() -> Result<(), Box<dyn std::error::Error>> {
         let (mut env_s, mut raw_s, mut steps, mut phys) = (0.0, 0.0, 0usize, 0u64);
         for seed in 0..episodes {
             let ep = run_episode(&mut env, &mut expert, seed)?;
-            let (s, qpos) = replay(&mut raw, &ep)?;
+            let (s, qpos) = replay(&mut raw, &ep, substeps)?;
             identical &= qpos == ep.qpos;
             env_s += ep.env_s;
             raw_s += s;
@@ -131,7 +142,9 @@ fn main() -> Result<(), Box<dyn std::error::Error>> {
     println!();
     println!("| loop | physics steps/s | ratio to raw |");
     println!("|---|---|---|");
-    println!("| raw `mj_step`, replayed env controls (baseline) | {raw_rate:.0} | 1.000 |");
+    println!(
+        "| raw `mj_step` (+ `mj_forward` per control step), replayed env controls (baseline) | {raw_rate:.0} | 1.000 |"
+    );
     println!(
         "| `GearInsertion::step` (OSC, gripper, success test, observation) | {env_rate:.0} | {:.3} |",
         env_rate / raw_rate

@@ -5,23 +5,57 @@
 //! cargo run --release --example bench_panda_scenes -- [EPISODES] [ROUNDS]
 //! ```
 //!
-//! For each round and each seed `0..EPISODES` the Markovian expert drives the env to the end of
-//! an episode while the env logs the controls it writes at every physics step; only the
-//! `Env::step` calls are timed (the OSC, the gripper drive, the success test and the
+//! For GearInsertion and FurnitureSimOneLeg, each round and each seed `0..EPISODES`, the
+//! scene's Markovian expert drives the env to the end of an episode while the env logs the
+//! controls (and FurnitureSimOneLeg's thread wrenches) it writes at every physics step. Only
+//! the `Env::step` calls are timed (the OSC, the gripper drive, the success test and the
 //! observation included). The baseline then restores the episode's reset state into a bare
-//! `Data` and replays those controls with raw `mj_step`, plus the one `mj_forward` per control
-//! step that the env also runs for its observation (it moves the solver's warm start): the very
-//! same trajectory (its final `qpos` is checked bit for bit) without any controller. Reported: median control steps/s and
-//! physics steps/s of the env, the replay's physics steps/s, their ratio, and how often the
-//! Clarabel QP ran instead of the closed-form OSC (a torque or joint limit would have bound).
+//! `Data` and replays those controls and wrenches with raw `mj_step`, plus the one
+//! `mj_forward` per control step that the env also runs for its observation (it moves the
+//! solver's warm start): the very same trajectory without any controller (its final `qpos` is
+//! checked bit for bit; the run fails if it differs). One table row per scene: the median
+//! physics steps/s of replay and env, their ratio, control steps/s, and how often the Clarabel
+//! QP ran instead of the closed-form OSC (a torque or joint limit would have bound).
 
+use olx::catalog::{ExpertName, TaskExpert, TaskName};
 use olx::core::control::ControlLog;
 use olx::core::env::Env;
 use olx::core::mj::{sys, Data, State};
-use olx::experts::gear::MarkovianGearExpert;
 use olx::experts::Expert;
+use olx::tasks::furniture::FurnitureOneLeg;
 use olx::tasks::gear::GearInsertion;
 use std::time::Instant;
+
+/// A Panda scene that logs its controller.
+trait LoggedScene: Env {
+    fn sim(&self) -> &Data;
+    fn take_log(&mut self, record: bool) -> ControlLog;
+    fn substeps(&self) -> usize;
+}
+
+impl LoggedScene for GearInsertion {
+    fn sim(&self) -> &Data {
+        self.data()
+    }
+    fn take_log(&mut self, record: bool) -> ControlLog {
+        self.take_control_log(record)
+    }
+    fn substeps(&self) -> usize {
+        self.config().substeps
+    }
+}
+
+impl LoggedScene for FurnitureOneLeg {
+    fn sim(&self) -> &Data {
+        self.data()
+    }
+    fn take_log(&mut self, record: bool) -> ControlLog {
+        self.take_control_log(record)
+    }
+    fn substeps(&self) -> usize {
+        self.config().substeps
+    }
+}
 
 #[global_allocator]
 static GLOBAL: mimalloc::MiMalloc = mimalloc::MiMalloc;
@@ -46,14 +80,14 @@ struct Episode {
 }
 
 fn run_episode(
-    env: &mut GearInsertion,
-    expert: &mut MarkovianGearExpert,
+    env: &mut impl LoggedScene,
+    expert: &mut TaskExpert,
     seed: u64,
 ) -> Result<Episode, Box<dyn std::error::Error>> {
     let mut history = vec![env.reset(seed)?];
     expert.reset(seed);
     let start = env.snapshot()?.physics;
-    env.take_control_log(true);
+    env.take_log(true);
     let (mut steps, mut env_s) = (0usize, 0.0f64);
     loop {
         let action = expert.act(&history);
@@ -70,8 +104,8 @@ fn run_episode(
         start,
         steps,
         env_s,
-        log: env.take_control_log(false),
-        qpos: env.data().qpos().to_vec(),
+        log: env.take_log(false),
+        qpos: env.sim().qpos().to_vec(),
     })
 }
 
@@ -83,12 +117,19 @@ fn replay(
 ) -> Result<(f64, Vec<f64>), Box<dyn std::error::Error>> {
     data.restore(&ep.start)?;
     let nu = data.model().nu();
+    let nx = 6 * data.model().nbody();
     let ctrls = ep.log.ctrls.as_deref().unwrap_or_default();
+    let wrenches = ep.log.wrenches.as_deref().unwrap_or_default();
     let m = data.model().as_raw();
     let t = Instant::now();
-    for control_step in ctrls.chunks(nu * substeps) {
-        for c in control_step.chunks_exact(nu) {
+    for (k, control_step) in ctrls.chunks(nu * substeps).enumerate() {
+        for (i, c) in control_step.chunks_exact(nu).enumerate() {
             data.ctrl_mut().copy_from_slice(c);
+            if !wrenches.is_empty() {
+                let at = (k * substeps + i) * nx;
+                data.xfrc_applied_mut()
+                    .copy_from_slice(&wrenches[at..at + nx]);
+            }
             // SAFETY: model and data are valid and belong together; the env stepped this very
             // trajectory without mju_error.
             unsafe { sys::mj_step(m, data.as_raw_mut()) };
@@ -104,22 +145,54 @@ fn main() -> Result<(), Box<dyn std::error::Error>> {
     let mut args = std::env::args().skip(1);
     let episodes: u64 = args.next().map_or(Ok(10), |s| s.parse())?;
     let rounds: usize = args.next().map_or(Ok(3), |s| s.parse())?;
-    let mut env = GearInsertion::new()?;
-    let mut expert = MarkovianGearExpert::new();
+    let rows = [
+        bench(
+            "GearInsertion",
+            &mut GearInsertion::new()?,
+            TaskName::GearInsertion,
+            episodes,
+            rounds,
+        )?,
+        bench(
+            "FurnitureSimOneLeg",
+            &mut FurnitureOneLeg::new()?,
+            TaskName::FurnitureOneLeg,
+            episodes,
+            rounds,
+        )?,
+    ];
+    println!();
+    println!("| scene | raw `mj_step` replay, physics steps/s | env, physics steps/s | ratio | control steps/s | QP steps | QP iterations |");
+    println!("|---|---|---|---|---|---|---|");
+    for r in rows {
+        println!("{r}");
+    }
+    Ok(())
+}
+
+/// Runs the rounds on one scene and returns its table row.
+fn bench(
+    name: &str,
+    env: &mut impl LoggedScene,
+    task: TaskName,
+    episodes: u64,
+    rounds: usize,
+) -> Result<String, Box<dyn std::error::Error>> {
+    let mut expert = ExpertName::Markovian.make(task);
     // The same compiled model: snapshots restore only into data of the model they came from.
-    let mut raw = Data::new(env.data().model())?;
-    let substeps = env.config().substeps;
+    let mut raw = Data::new(env.sim().model())?;
+    let substeps = env.substeps();
     println!(
-        "GearInsertion: {episodes} Markovian-expert episodes × {rounds} rounds, \
+        "{name}: {episodes} Markovian-expert episodes × {rounds} rounds, \
          {substeps} physics steps of {:.3} ms per control step",
-        1e3 * env.data().model().timestep()
+        1e3 * env.sim().model().timestep()
     );
     let (mut env_rates, mut raw_rates, mut ctrl_rates) = (Vec::new(), Vec::new(), Vec::new());
     let (mut substeps_total, mut qp, mut iters, mut identical) = (0u64, 0u64, 0u64, true);
     for round in 0..rounds {
         let (mut env_s, mut raw_s, mut steps, mut phys) = (0.0, 0.0, 0usize, 0u64);
         for seed in 0..episodes {
-            let ep = run_episode(&mut env, &mut expert, seed)?;
+            let ep = run_episode(env, &mut expert, seed)?;
             let (s, qpos) = replay(&mut raw, &ep, substeps)?;
             identical &= qpos == ep.qpos;
             env_s += ep.env_s;
@@ -134,28 +207,19 @@ fn main() -> Result<(), Box<dyn std::error::Error>> {
         ctrl_rates.push(steps as f64 / env_s);
         raw_rates.push(phys as f64 / raw_s);
         println!(
-            "round {round}: env {:.0} physics steps/s ({:.0} control steps/s), raw replay {:.0}",
+            "  round {round}: env {:.0} physics steps/s ({:.0} control steps/s), raw replay {:.0}",
             env_rates[round], ctrl_rates[round], raw_rates[round]
         );
     }
+    if !identical {
+        return Err(format!("{name}: the replay left the env's trajectory").into());
+    }
     let (env_rate, raw_rate) = (median(env_rates), median(raw_rates));
-    println!();
-    println!("| loop | physics steps/s | ratio to raw |");
-    println!("|---|---|---|");
-    println!(
-        "| raw `mj_step` (+ `mj_forward` per control step), replayed env controls (baseline) | {raw_rate:.0} | 1.000 |"
-    );
-    println!(
-        "| `GearInsertion::step` (OSC, gripper, success test, observation) | {env_rate:.0} | {:.3} |",
-        env_rate / raw_rate
-    );
-    println!();
-    println!(
-        "control steps/s: {:.0}; QP fallbacks on {qp} of {substeps_total} physics steps ({:.2}%), \
-         {:.1} iterations each; replay identical to the env's trajectory: {identical}",
+    Ok(format!(
+        "| {name} | {raw_rate:.0} | {env_rate:.0} | {:.3} | {:.0} | {qp} / {substeps_total} ({:.2}%) | {:.1} |",
+        env_rate / raw_rate,
         median(ctrl_rates),
         100.0 * qp as f64 / substeps_total.max(1) as f64,
         iters as f64 / qp.max(1) as f64
-    );
-    Ok(())
+    ))
 }

@@ -1,6 +1,6 @@
 //! What a controller did inside an env's physics loop: how often the OSC fell back to its QP,
-//! and (optionally) the controls written at every physics step, so that a benchmark can replay
-//! the very same trajectory with raw `mj_step` as its baseline.
+//! and (optionally) the controls and external wrenches written at every physics step, so that
+//! a benchmark can replay the very same trajectory with raw `mj_step` as its baseline.
 
 use super::osc::OscPath;
 
@@ -14,6 +14,8 @@ use super::osc::OscPath;
 /// log.record(&OscPath::Qp { iterations: 9, joint_limits_relaxed: false }, &[0.1, 0.2]);
 /// assert_eq!((log.substeps, log.qp_solves, log.qp_iterations), (2, 1, 9));
 /// assert_eq!(log.ctrls.as_deref(), Some(&[0.5, -0.5, 0.1, 0.2][..]));
+/// let old = log.take(false);
+/// assert_eq!((old.substeps, log.substeps, log.ctrls), (2, 0, None));
 /// ```
 #[derive(Debug, Clone, Default, PartialEq)]
 pub struct ControlLog {
@@ -26,6 +28,10 @@ pub struct ControlLog {
     /// `ctrl` after each controlled physics step, concatenated (`nu` values each); `None`
     /// when not recording.
     pub ctrls: Option<Vec<f64>>,
+    /// `xfrc_applied` of each controlled physics step, concatenated (`6·nbody` values each),
+    /// for envs that apply external wrenches (FurnitureSimOneLeg's screw thread); `None` when
+    /// not recording, empty for envs that apply none.
+    pub wrenches: Option<Vec<f64>>,
 }
 
 impl ControlLog {
@@ -33,7 +39,26 @@ impl ControlLog {
     pub fn recording() -> Self {
         Self {
             ctrls: Some(Vec::new()),
+            wrenches: Some(Vec::new()),
             ..Self::default()
+        }
+    }
+
+    /// Returns this log and starts a new one in its place, recording every step's controls
+    /// if `record`.
+    pub fn take(&mut self, record: bool) -> ControlLog {
+        let next = if record {
+            Self::recording()
+        } else {
+            Self::default()
+        };
+        std::mem::replace(self, next)
+    }
+
+    /// Appends the external wrenches of the step just recorded (if recording).
+    pub fn record_wrenches(&mut self, xfrc_applied: &[f64]) {
+        if let Some(w) = &mut self.wrenches {
+            w.extend_from_slice(xfrc_applied);
         }
     }
 

@@ -61,7 +61,7 @@ use crate::camera::CameraRig;
 pub use crate::camera::ImageObsConfig;
 
 use olx_core::control::nalgebra::{UnitQuaternion, Vector3};
-use olx_core::control::{Arm, ControlError, Osc, OscConfig, OscTarget, Pose};
+use olx_core::control::{Arm, ControlError, ControlLog, Osc, OscConfig, OscTarget, Pose};
 use olx_core::env::{ArraySpec, Env, EnvError, EnvSpec, EnvState, Observation, Step};
 use olx_core::mj::{self, BodyId, Data, JointId, Model};
 use screw::PartState;
@@ -246,6 +246,7 @@ pub struct FurnitureOneLeg {
     osc: Osc<7>,
     ids: Ids,
     cameras: Option<CameraRig>,
+    log: ControlLog,
     grip_closed: bool,
     step: usize,
     started: bool,
@@ -341,11 +342,25 @@ impl FurnitureOneLeg {
             osc,
             ids,
             cameras,
+            log: ControlLog::default(),
             grip_closed: false,
             step: 0,
             started: false,
             done: false,
         })
+    }
+
+    /// What the controller did since construction or the last
+    /// [`FurnitureOneLeg::take_control_log`]: physics steps, QP fallbacks, and every physics
+    /// step's controls and thread wrenches if recording.
+    pub fn control_log(&self) -> &ControlLog {
+        &self.log
+    }
+
+    /// Returns the control log and starts a new one, which records every physics step's
+    /// controls and thread wrenches if `record` (a replay baseline for benchmarks).
+    pub fn take_control_log(&mut self, record: bool) -> ControlLog {
+        self.log.take(record)
     }
 
     /// The config.
@@ -586,6 +601,7 @@ impl FurnitureOneLeg {
                 self.arm.apply(&mut self.data, &cmd.tau)?;
                 let rate = self.data.joint_qvel(f1)?[0] + self.data.joint_qvel(f2)?[0];
                 self.data.ctrl_mut()[self.ids.gripper] = sign * force - damping * rate;
+                self.log.record(&cmd.path, self.data.ctrl());
                 Ok(())
             })();
             let result = result.and_then(|()| {
@@ -593,6 +609,7 @@ impl FurnitureOneLeg {
                     EnvError::Physics(e) => ControlError::Mujoco(e),
                     other => ControlError::Mujoco(mj::Error::InvalidArgument(other.to_string())),
                 })?;
+                self.log.record_wrenches(self.data.xfrc_applied());
                 self.data.step2().map_err(ControlError::Mujoco)
             });
             match result {

@@ -339,12 +339,7 @@ impl GearInsertion {
     /// Returns the control log and starts a new one, which records every physics step's
     /// controls if `record` (a replay baseline for benchmarks; `nu` floats per physics step).
     pub fn take_control_log(&mut self, record: bool) -> ControlLog {
-        let next = if record {
-            ControlLog::recording()
-        } else {
-            ControlLog::default()
-        };
-        std::mem::replace(&mut self.log, next)
+        self.log.take(record)
     }
 
     /// The config.

@@ -1,8 +1,8 @@
 //! The tasks and experts that configs and the `olx` CLI name, and what each task feeds a
 //! policy.
 //!
-//! A [`TaskName`] (`"pusht-m"`, `"pusht-d"`, `"gear-insertion"`, `"furniture-one-leg"` in
-//! TOML) gives the
+//! A [`TaskName`] (`"pusht-m"`, `"pusht-d"`, `"gear-insertion"`, `"furniture-one-leg"`,
+//! `"kitchen"` in TOML) gives the
 //! environment ([`TaskEnv`]), the dataset keys demos are written under
 //! ([`TaskName::obs_keys`]) and the matching [`PolicyInputs`], so that the features a policy
 //! is trained on and the features it is evaluated on come from one definition. An
@@ -34,11 +34,13 @@ use olx_experts::furniture::non_markovian::NonMarkovianOneLegConfig;
 use olx_experts::furniture::{MarkovianOneLegExpert, NonMarkovianOneLegExpert};
 use olx_experts::gear::non_markovian::NonMarkovianGearConfig;
 use olx_experts::gear::{MarkovianGearExpert, NonMarkovianGearExpert};
+use olx_experts::kitchen::KitchenExpert;
 use olx_experts::pusht::non_markovian::NonMarkovianConfigError;
 use olx_experts::pusht::{MarkovianPushExpert, NonMarkovianConfig, NonMarkovianPushExpert};
 use olx_experts::Expert;
 use olx_tasks::furniture::{self, FurnitureOneLeg, OneLegConfig};
 use olx_tasks::gear::{self, GearConfig, GearInsertion};
+use olx_tasks::kitchen::{self, layout, Kitchen, KitchenConfig};
 use olx_tasks::pusht::{self, ImageObsConfig, PushT, PushTConfig, Variant};
 use serde::de::DeserializeOwned;
 use serde::{Deserialize, Serialize};
@@ -64,14 +66,19 @@ pub enum TaskName {
     /// 0.05 s steps, OSC in the loop, 700 steps (900 for non-Markovian demos).
     #[serde(rename = "furniture-one-leg")]
     FurnitureOneLeg,
+    /// Franka Kitchen (relay-policy-learning-like): ≥ 4 of 7 subtasks in 280 steps; 9-D
+    /// joint-velocity actions at 12.5 Hz; the episode's 4-subtask plan is a policy input.
+    #[serde(rename = "kitchen")]
+    Kitchen,
 }
 
 /// Every task name, in the order `--help` lists them.
-pub const TASKS: [TaskName; 4] = [
+pub const TASKS: [TaskName; 5] = [
     TaskName::PushTM,
     TaskName::PushTD,
     TaskName::GearInsertion,
     TaskName::FurnitureOneLeg,
+    TaskName::Kitchen,
 ];
 
 /// The environment of a task: one of the scene types, behind one [`Env`] implementation.
@@ -83,6 +90,8 @@ pub enum TaskEnv {
     Gear(Box<GearInsertion>),
     /// FurnitureSimOneLeg.
     Furniture(Box<FurnitureOneLeg>),
+    /// Franka Kitchen.
+    Kitchen(Box<Kitchen>),
 }
 
 impl TaskEnv {
@@ -102,6 +111,14 @@ impl TaskEnv {
         }
     }
 
+    /// The Kitchen env, if this is one.
+    pub fn as_kitchen(&self) -> Option<&Kitchen> {
+        match self {
+            Self::Kitchen(e) => Some(e.as_ref()),
+            _ => None,
+        }
+    }
+
     /// The FurnitureSimOneLeg env, if this is one.
     pub fn as_furniture(&self) -> Option<&FurnitureOneLeg> {
         match self {
@@ -115,6 +132,7 @@ impl TaskEnv {
             Self::PushT(e) => e.as_ref(),
             Self::Gear(e) => e.as_ref(),
             Self::Furniture(e) => e.as_ref(),
+            Self::Kitchen(e) => e.as_ref(),
         }
     }
 
@@ -123,6 +141,7 @@ impl TaskEnv {
             Self::PushT(e) => e.as_mut(),
             Self::Gear(e) => e.as_mut(),
             Self::Furniture(e) => e.as_mut(),
+            Self::Kitchen(e) => e.as_mut(),
         }
     }
 }
@@ -179,17 +198,19 @@ impl TaskName {
             Self::PushTD => "pusht-d",
             Self::GearInsertion => "gear-insertion",
             Self::FurnitureOneLeg => "furniture-one-leg",
+            Self::Kitchen => "kitchen",
         }
     }
 
     /// The name plots and tables show (`"Push-T (M)"`, `"Push-T (D)"`, `"GearInsertion"`,
-    /// `"FurnitureSimOneLeg"`).
+    /// `"FurnitureSimOneLeg"`, `"Kitchen"`).
     pub fn title(self) -> &'static str {
         match self {
             Self::PushTM => "Push-T (M)",
             Self::PushTD => "Push-T (D)",
             Self::GearInsertion => "GearInsertion",
             Self::FurnitureOneLeg => "FurnitureSimOneLeg",
+            Self::Kitchen => "Kitchen",
         }
     }
 
@@ -198,7 +219,7 @@ impl TaskName {
         match self {
             Self::PushTM => Some(Variant::M),
             Self::PushTD => Some(Variant::D),
-            Self::GearInsertion | Self::FurnitureOneLeg => None,
+            Self::GearInsertion | Self::FurnitureOneLeg | Self::Kitchen => None,
         }
     }
 
@@ -208,20 +229,24 @@ impl TaskName {
     }
 
     /// The camera rollout videos show by default (`"overhead"` for Push-T, `"front"` for the
-    /// Panda scenes).
+    /// Panda scenes, `"scene_cam"` for Kitchen).
     pub fn video_camera(self) -> &'static str {
         match self {
             Self::PushTM | Self::PushTD => "overhead",
             Self::GearInsertion | Self::FurnitureOneLeg => "front",
+            Self::Kitchen => "scene_cam",
         }
     }
 
     /// The time limit of `expert`'s demos when it differs from the task's own (`None`): 900
     /// steps for the non-Markovian FurnitureSimOneLeg expert, FurnitureBench's cap for that
-    /// data (its episodes are longer; evaluation keeps the task's 700).
+    /// data (its episodes are longer; evaluation keeps the task's 700), and 800 for Kitchen
+    /// demos, the originals' 200 steps per subtask of a 4-subtask chain (evaluation keeps the
+    /// paper's 280).
     pub fn demo_max_steps(self, expert: ExpertName) -> Option<usize> {
         match (self, expert) {
             (Self::FurnitureOneLeg, ExpertName::NonMarkovian) => Some(900),
+            (Self::Kitchen, _) => Some(800),
             _ => None,
         }
     }
@@ -280,6 +305,18 @@ impl TaskName {
                 let env = FurnitureOneLeg::with_model(config, model)?;
                 Ok(TaskEnv::Furniture(Box::new(env)))
             }
+            Self::Kitchen => {
+                let model = kitchen_model()?;
+                let default = KitchenConfig::default();
+                let config = KitchenConfig {
+                    images,
+                    max_steps: max_steps.unwrap_or(default.max_steps),
+                    ..default
+                };
+                Ok(TaskEnv::Kitchen(Box::new(Kitchen::with_model(
+                    config, model,
+                )?)))
+            }
         }
     }
 
@@ -290,7 +327,9 @@ impl TaskName {
     /// medium gear yaw; 11), the env's `proprio` and `privileged` vectors.
     /// FurnitureSimOneLeg: `robot_state` (FurnitureBench's 16-D: end-effector position, rot6d,
     /// linear and angular velocity, gripper width) and `parts_poses` (leg then table-top
-    /// pose; 14).
+    /// pose; 14). Kitchen: `agent_pos` (the noisy robot joint positions, 9), `object_state`
+    /// (the noisy object joint positions, 21) and `subtask_sequence` (the plan one-hot, 4
+    /// slots × 7 subtasks, 28).
     pub fn obs_keys(self) -> Vec<ObsKey> {
         let key = |name, field, dim| ObsKey { name, field, dim };
         match self {
@@ -306,6 +345,21 @@ impl TaskName {
                 key("robot_state", ObsField::Proprio, 16),
                 key("parts_poses", ObsField::Privileged, 14),
             ],
+            Self::Kitchen => {
+                let slice = |r: std::ops::Range<usize>| ObsField::PrivilegedSlice {
+                    start: r.start,
+                    len: r.len(),
+                };
+                vec![
+                    key("agent_pos", ObsField::Proprio, layout::ROBOT_DOF),
+                    key(
+                        "object_state",
+                        slice(layout::OBJ_NOISY),
+                        layout::OBJ_NOISY.len(),
+                    ),
+                    key("subtask_sequence", slice(layout::PLAN), layout::PLAN.len()),
+                ]
+            }
         }
     }
 
@@ -315,12 +369,13 @@ impl TaskName {
     }
 
     /// Action width (Push-T 2: x, y; GearInsertion 7: delta pose and gripper;
-    /// FurnitureSimOneLeg 10: delta position, rot6d, gripper).
+    /// FurnitureSimOneLeg 10: delta position, rot6d, gripper; Kitchen 9: joint velocities).
     pub fn action_dim(self) -> usize {
         match self {
             Self::PushTM | Self::PushTD => 2,
             Self::GearInsertion => 7,
             Self::FurnitureOneLeg => 10,
+            Self::Kitchen => 9,
         }
     }
 
@@ -412,6 +467,28 @@ pub enum ExpertConfigError {
     /// A value is out of range.
     #[error(transparent)]
     Invalid(#[from] NonMarkovianConfigError),
+    /// The task has no such expert yet.
+    #[error("{task} has no {expert} expert yet")]
+    Unavailable {
+        /// The task.
+        task: TaskName,
+        /// The expert asked for.
+        expert: ExpertName,
+    },
+    /// The expert's model of the scene did not load.
+    #[error("the {task} expert's scene model: {message}")]
+    Model {
+        /// The task.
+        task: TaskName,
+        /// MuJoCo's message.
+        message: String,
+    },
+}
+
+/// The Kitchen model shared by its envs and experts.
+fn kitchen_model() -> Result<Arc<Model>, olx_core::mj::Error> {
+    static MODEL: OnceLock<Result<Arc<Model>, olx_core::mj::Error>> = OnceLock::new();
+    MODEL.get_or_init(kitchen::load_model).clone()
 }
 
 impl Injections {
@@ -447,15 +524,19 @@ impl ExpertName {
         }
     }
 
-    /// A fresh expert for `task` with the default injections.
+    /// A fresh expert for `task` with the default injections. Panics where
+    /// [`ExpertName::make_with`] errors with the defaults: for an expert the task does not
+    /// have yet (Kitchen's non-Markovian one) or a scene model that does not load.
     pub fn make(self, task: TaskName) -> TaskExpert {
         self.make_with(task, &Injections::default())
-            .expect("the default non-Markovian injections are valid (tested)")
+            .unwrap_or_else(|e| panic!("{e}"))
     }
 
     /// A fresh expert for `task`; `injections` configures the injections of
     /// [`ExpertName::NonMarkovian`] (ignored by the others). Errors when they do not parse
-    /// as the task's injection config or are out of range.
+    /// as the task's injection config or are out of range, with
+    /// [`ExpertConfigError::Unavailable`] for Kitchen's non-Markovian expert (not built yet),
+    /// and with [`ExpertConfigError::Model`] if the Kitchen model does not load.
     pub fn make_with(
         self,
         task: TaskName,
@@ -485,6 +566,17 @@ impl ExpertName {
             TaskName::FurnitureOneLeg => {
                 TaskExpert::OneLegMarkovian(Box::new(MarkovianOneLegExpert::new()))
             }
+            TaskName::Kitchen if nm => {
+                return Err(ExpertConfigError::Unavailable { task, expert: self })
+            }
+            TaskName::Kitchen => {
+                let model_error = |e: olx_core::mj::Error| ExpertConfigError::Model {
+                    task,
+                    message: e.to_string(),
+                };
+                let model = kitchen_model().map_err(model_error)?;
+                TaskExpert::Kitchen(Box::new(KitchenExpert::new(&model).map_err(model_error)?))
+            }
         })
     }
 }
@@ -510,7 +602,7 @@ impl FromStr for ExpertName {
 }
 
 /// One of the scripted experts (a concrete type, so demo generation stays generic).
-#[derive(Debug, Clone)]
+#[derive(Debug)]
 pub enum TaskExpert {
     /// The Markovian Push-T planner.
     PushMarkovian(Box<MarkovianPushExpert>),
@@ -524,6 +616,8 @@ pub enum TaskExpert {
     OneLegMarkovian(Box<MarkovianOneLegExpert>),
     /// The non-Markovian FurnitureSimOneLeg expert.
     OneLegNonMarkovian(Box<NonMarkovianOneLegExpert>),
+    /// The Kitchen subtask experts chained by return-to-home (Markovian).
+    Kitchen(Box<KitchenExpert>),
 }
 
 impl TaskExpert {
@@ -531,12 +625,25 @@ impl TaskExpert {
     /// injections of a non-Markovian expert; `{}` for a Markovian one).
     pub fn config_json(&self) -> serde_json::Value {
         match self {
-            Self::PushMarkovian(_) | Self::GearMarkovian(_) | Self::OneLegMarkovian(_) => {
-                serde_json::json!({})
-            }
+            Self::PushMarkovian(_)
+            | Self::GearMarkovian(_)
+            | Self::OneLegMarkovian(_)
+            | Self::Kitchen(_) => serde_json::json!({}),
             Self::PushNonMarkovian(e) => serde_json::to_value(e.config()).unwrap_or_default(),
             Self::GearNonMarkovian(e) => serde_json::to_value(e.config()).unwrap_or_default(),
             Self::OneLegNonMarkovian(e) => serde_json::to_value(e.config()).unwrap_or_default(),
+        }
+    }
+
+    fn expert_ref(&self) -> &dyn Expert {
+        match self {
+            Self::PushMarkovian(e) => e.as_ref(),
+            Self::PushNonMarkovian(e) => e.as_ref(),
+            Self::GearMarkovian(e) => e.as_ref(),
+            Self::GearNonMarkovian(e) => e.as_ref(),
+            Self::OneLegMarkovian(e) => e.as_ref(),
+            Self::OneLegNonMarkovian(e) => e.as_ref(),
+            Self::Kitchen(e) => e.as_ref(),
         }
     }
 
@@ -548,6 +655,7 @@ impl TaskExpert {
             Self::GearNonMarkovian(e) => e.as_mut(),
             Self::OneLegMarkovian(e) => e.as_mut(),
             Self::OneLegNonMarkovian(e) => e.as_mut(),
+            Self::Kitchen(e) => e.as_mut(),
         }
     }
 }
@@ -559,6 +667,10 @@ impl Expert for TaskExpert {
 
     fn reset(&mut self, seed: u64) {
         self.expert().reset(seed)
+    }
+
+    fn keep_episode(&self) -> bool {
+        self.expert_ref().keep_episode()
     }
 }
 
@@ -580,7 +692,7 @@ mod tests {
         let e = "pusht-x".parse::<TaskName>().unwrap_err();
         assert!(
             e.to_string()
-                .contains("pusht-m, pusht-d, gear-insertion, furniture-one-leg"),
+                .contains("pusht-m, pusht-d, gear-insertion, furniture-one-leg, kitchen"),
             "{e}"
         );
         let e = "greedy".parse::<ExpertName>().unwrap_err();
@@ -591,7 +703,16 @@ mod tests {
     fn every_expert_builds_with_its_defaults_and_records_its_settings() {
         for t in TASKS {
             for e in EXPERTS {
-                let x = e.make_with(t, &Injections::default()).unwrap();
+                let x = match e.make_with(t, &Injections::default()) {
+                    Err(ExpertConfigError::Unavailable { task, expert }) => {
+                        assert_eq!(
+                            (task, expert),
+                            (TaskName::Kitchen, ExpertName::NonMarkovian)
+                        );
+                        continue;
+                    }
+                    x => x.unwrap(),
+                };
                 let json = x.config_json();
                 match e {
                     ExpertName::Markovian => assert_eq!(json, serde_json::json!({})),

@@ -81,10 +81,11 @@ pub fn init_threads() {
 pub enum Command {
     /// Generate scripted-expert demos of a task into a Zarr store.
     ///
-    /// Keys: task ("pusht-m" | "pusht-d" | "gear-insertion" | "furniture-one-leg"), expert
-    /// ("markovian" | "non_markovian"), episodes (successful episodes kept), seed_base, max_attempts, threads, out, if_exists ("error" |
-    /// "reuse" | "overwrite"), [non_markovian] (the injections), [noise] (std, clean_fraction:
-    /// executed-action noise, clean actions recorded).
+    /// Keys: task ("pusht-m" | "pusht-d" | "gear-insertion" | "furniture-one-leg" | "kitchen"),
+    /// expert ("markovian" | "non_markovian"), episodes (successful episodes kept), seed_base,
+    /// max_attempts, threads, out, if_exists ("error" | "reuse" | "overwrite"), [non_markovian]
+    /// (the injections), [noise] (std, clean_fraction: executed-action noise, clean actions
+    /// recorded).
     Demos(ConfigArgs),
     /// Train a Diffusion Policy on a demo store.
     ///

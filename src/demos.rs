@@ -356,9 +356,17 @@ fn write_store(cfg: &DemosConfig, path: &Path) -> Result<(usize, usize), DemosEr
     );
     bar.set_prefix(format!("{} {}", cfg.task, cfg.expert));
     let label = expert_label(cfg.task, cfg.expert);
-    // Validated once; every worker starts from a clone (each is reset per episode).
-    let prototype = cfg.expert.make_with(cfg.task, &cfg.non_markovian)?;
-    let config_json = prototype.config_json();
+    // Validated once; every worker builds its own from the same settings (each is reset per
+    // episode), so the build cannot fail there.
+    let config_json = cfg
+        .expert
+        .make_with(cfg.task, &cfg.non_markovian)?
+        .config_json();
+    let make_expert = || {
+        cfg.expert
+            .make_with(cfg.task, &cfg.non_markovian)
+            .expect("built above from the same settings")
+    };
     let (mut attempts, mut kept, mut steps) = (0usize, 0usize, 0usize);
     while kept < cfg.episodes && attempts < max_attempts {
         let n = chunk.min(max_attempts - attempts);
@@ -371,7 +379,7 @@ fn write_store(cfg: &DemosConfig, path: &Path) -> Result<(usize, usize), DemosEr
                 cfg.task
                     .make_env_with(None, cfg.task.demo_max_steps(cfg.expert))
             },
-            || prototype.clone(),
+            make_expert,
             cfg.noise.as_ref(),
         )?;
         attempts += n;

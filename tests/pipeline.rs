@@ -415,3 +415,37 @@ fn policies_trained_side_by_side_equal_those_trained_one_by_one() {
     let e = r[1].as_ref().unwrap_err().to_string();
     assert!(e.contains("missing.zarr"), "{e}");
 }
+
+#[test]
+fn kitchen_demos_carry_the_plan_and_keep_only_non_oscillating_chains() {
+    let dir = tempfile::tempdir().unwrap();
+    let out = dir.path().join("kitchen.zarr");
+    let cfg = DemosConfig {
+        task: TaskName::Kitchen,
+        out: out.clone(),
+        ..demos(&out, 2, 2)
+    };
+    let report = generate_demos(&cfg).unwrap();
+    let store = EpisodeStore::open(&out).unwrap();
+    assert_eq!(store.n_episodes(), 2);
+    // More than 280 steps (the evaluation limit) are allowed for demos: 800.
+    assert!(report.steps <= 2 * 800, "{}", report.steps);
+    for i in 0..2 {
+        let ep = store.episode(i).unwrap();
+        let plan = ep.f32("subtask_sequence").unwrap();
+        assert_eq!(plan.shape()[1], 28);
+        // The plan is the same one-hot of 4 distinct subtasks at every step.
+        let first = plan.index_axis(ndarray::Axis(0), 0).to_owned();
+        assert_eq!(first.iter().sum::<f32>(), 4.0);
+        assert!(plan.outer_iter().all(|row| row == first));
+        assert_eq!(ep.f32("object_state").unwrap().shape()[1], 21);
+        assert_eq!(ep.f32("agent_pos").unwrap().shape()[1], 9);
+        // Replaying the kept seed, the expert never re-entered a phase it had left.
+        let seed = ep.meta().seed;
+        let mut env = TaskName::Kitchen.make_env_with(None, Some(800)).unwrap();
+        let mut expert = ExpertName::Markovian.make(TaskName::Kitchen);
+        let run = olx::experts::rollout::run_episode(&mut env, &mut expert, seed).unwrap();
+        assert!(run.outcome.success);
+        assert!(olx::experts::Expert::keep_episode(&expert), "seed {seed}");
+    }
+}

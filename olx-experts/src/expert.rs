@@ -22,6 +22,14 @@ pub trait Expert: Send {
     /// latent variables draws them from `seed` (see [`latent_rng`]); a deterministic Markovian
     /// expert ignores it.
     fn reset(&mut self, seed: u64);
+
+    /// Whether the episode run since the last [`Expert::reset`] is fit to be a demo (default:
+    /// always). Demo generation drops successful episodes for which this is false: the
+    /// Kitchen expert flags episodes whose state machine re-entered a phase it had left, as
+    /// the originals discard them.
+    fn keep_episode(&self) -> bool {
+        true
+    }
 }
 
 /// An expert's random stream for the episode seeded by `seed`: ChaCha8 keyed by `seed` on

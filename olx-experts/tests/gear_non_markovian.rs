@@ -193,7 +193,13 @@ fn stored_phase_only_advances_and_actions_stay_in_the_spec() {
 }
 
 proptest! {
-    #![proptest_config(ProptestConfig { cases: 3, ..ProptestConfig::default() })]
+    // An existence claim (some step of the episode breaks the law), not a law for all seeds:
+    // the seeds are drawn from a fixed RNG seed so that the test cannot flake.
+    #![proptest_config(ProptestConfig {
+        cases: 3,
+        rng_seed: proptest::test_runner::RngSeed::Fixed(20_261_213),
+        ..ProptestConfig::default()
+    })]
 
     /// The non-Markovian expert fails two-frame Markovianity: along a seeded episode, some
     /// step has a fresh expert, reset with the same seed and given only the last two

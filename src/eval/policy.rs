@@ -300,6 +300,14 @@ pub enum ObsField {
     /// `(x, y, cos yaw, sin yaw)`: a network input without the ±π wrap of the raw angle (e.g.
     /// the Push-T block). A trailing partial triple is dropped.
     PrivilegedPlanar,
+    /// `len` values of [`Observation::privileged`] from `start` (e.g. Kitchen's noisy object
+    /// state or its plan one-hot); the part of the range past the vector's end is dropped.
+    PrivilegedSlice {
+        /// First index.
+        start: usize,
+        /// Number of values.
+        len: usize,
+    },
 }
 
 impl ObsField {
@@ -312,6 +320,10 @@ impl ObsField {
                 for p in obs.privileged.chunks_exact(3) {
                     out.extend_from_slice(&[p[0], p[1], p[2].cos(), p[2].sin()]);
                 }
+            }
+            Self::PrivilegedSlice { start, len } => {
+                let n = obs.privileged.len();
+                out.extend_from_slice(&obs.privileged[start.min(n)..(start + len).min(n)]);
             }
         }
     }

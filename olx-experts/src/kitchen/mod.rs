@@ -133,6 +133,12 @@ impl Expert for KitchenExpert {
     }
 
     /// Clears the phase record (the expert is deterministic: `seed` is unused).
+    /// False when the episode re-entered a phase it had left ([`KitchenExpert::oscillated`]):
+    /// the originals discard such demos.
+    fn keep_episode(&self) -> bool {
+        !self.oscillated
+    }
+
     fn reset(&mut self, _seed: u64) {
         self.last = None;
         self.visited.clear();

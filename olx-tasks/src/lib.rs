@@ -7,6 +7,7 @@
 //! - [`kitchen`]: Franka Kitchen (position servos, 12.5 Hz joint-velocity actions, seven
 //!   subtasks, a 4-subtask plan per episode) on `models/kitchen.xml`.
 //! - [`camera`]: image observations (feature `render`) shared by the scenes.
+//! - [`panda`]: the robot include and controller-error mapping the Panda scenes share.
 //!
 //! Still to come: the ARX-5 bimanual scenes (`SinglePillDispense`, `SlipIntoBaggie`).
 
@@ -14,4 +15,5 @@ pub mod camera;
 pub mod furniture;
 pub mod gear;
 pub mod kitchen;
+pub mod panda;
 pub mod pusht;

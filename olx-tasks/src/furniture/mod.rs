@@ -72,8 +72,7 @@ use std::sync::Arc;
 /// [`ROBOT_XML`]; [`scene_xml`] splices the two into one document.
 pub const MODEL_XML: &str = include_str!("../../../models/furniture_one_leg.xml");
 
-/// The Panda robot include (`models/panda_robot.xml`), embedded at build time.
-pub const ROBOT_XML: &str = include_str!("../../../models/panda_robot.xml");
+pub use crate::panda::ROBOT_XML;
 
 /// FurnitureBench's reset joints (rad, joints 1–7), also the OSC's nullspace posture.
 pub const RESET_JOINTS: [f64; 7] = [
@@ -86,27 +85,11 @@ pub const RESET_JOINTS: [f64; 7] = [
     0.01921718,
 ];
 
-const ROBOT_INCLUDE: &str = r#"<include file="panda_robot.xml"/>"#;
-
 /// The scene as one self-contained MJCF document: [`MODEL_XML`] with its robot `<include>`
 /// replaced by the children of [`ROBOT_XML`]'s `<mujocoinclude>`. Errors with
 /// [`mj::Error::InvalidArgument`] if either document lacks the expected element.
 pub fn scene_xml() -> Result<String, mj::Error> {
-    let bad = |what: &str| mj::Error::InvalidArgument(format!("one-leg scene MJCF: {what}"));
-    let open = "<mujocoinclude>";
-    let start = ROBOT_XML
-        .rfind(open)
-        .ok_or_else(|| bad("panda_robot.xml has no <mujocoinclude>"))?
-        + open.len();
-    let end = ROBOT_XML
-        .rfind("</mujocoinclude>")
-        .ok_or_else(|| bad("panda_robot.xml has no </mujocoinclude>"))?;
-    if !MODEL_XML.contains(ROBOT_INCLUDE) {
-        return Err(bad(
-            "furniture_one_leg.xml does not include panda_robot.xml",
-        ));
-    }
-    Ok(MODEL_XML.replacen(ROBOT_INCLUDE, &ROBOT_XML[start..end], 1))
+    crate::panda::splice_robot(MODEL_XML, "furniture_one_leg.xml")
 }
 
 /// Loads the one-leg model from the embedded MJCF (share it between envs with
@@ -276,13 +259,7 @@ impl FurnitureOneLeg {
     /// config, image observations that cannot be served, or reset ranges that admit no start).
     pub fn with_model(config: OneLegConfig, model: Arc<Model>) -> Result<Self, EnvError> {
         config.validate()?;
-        let control = |e: ControlError| match e {
-            ControlError::Mujoco(e) => EnvError::Physics(e),
-            other => EnvError::InvalidSpec {
-                name: "OneLegConfig controllers".into(),
-                reason: other.to_string(),
-            },
-        };
+        let control = crate::panda::control_error("OneLegConfig controllers");
         let arm = Arm::panda(&model).map_err(control)?;
         let osc = Osc::new(config.osc.clone(), *arm.limits(), RESET_JOINTS).map_err(control)?;
         let ids = Ids {

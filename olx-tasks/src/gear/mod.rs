@@ -62,34 +62,17 @@ use std::sync::Arc;
 /// [`ROBOT_XML`]; [`scene_xml`] splices the two into one document.
 pub const MODEL_XML: &str = include_str!("../../../models/gear_insertion.xml");
 
-/// The Panda robot include (`models/panda_robot.xml`), embedded at build time.
-pub const ROBOT_XML: &str = include_str!("../../../models/panda_robot.xml");
+pub use crate::panda::ROBOT_XML;
 
 /// IsaacLab's ready pose of the arm (rad, joints 1–7), also the OSC's nullspace posture.
 pub const READY_POSE: [f64; 7] = [0.0, -0.4, 0.0, -1.8, 0.0, 1.8, 0.785];
-
-/// The include element of [`MODEL_XML`] that [`scene_xml`] replaces.
-const ROBOT_INCLUDE: &str = r#"<include file="panda_robot.xml"/>"#;
 
 /// The scene as one self-contained MJCF document: [`MODEL_XML`] with its robot `<include>`
 /// replaced by the children of [`ROBOT_XML`]'s `<mujocoinclude>` (what MuJoCo's include does),
 /// so the model loads from memory without the `models/` directory. Errors with
 /// [`mj::Error::InvalidArgument`] if either document lacks the expected element.
 pub fn scene_xml() -> Result<String, mj::Error> {
-    let bad = |what: &str| mj::Error::InvalidArgument(format!("gear scene MJCF: {what}"));
-    let open = "<mujocoinclude>";
-    // The last opening tag is the element (the file's header comment also names it).
-    let start = ROBOT_XML
-        .rfind(open)
-        .ok_or_else(|| bad("panda_robot.xml has no <mujocoinclude>"))?
-        + open.len();
-    let end = ROBOT_XML
-        .rfind("</mujocoinclude>")
-        .ok_or_else(|| bad("panda_robot.xml has no </mujocoinclude>"))?;
-    if !MODEL_XML.contains(ROBOT_INCLUDE) {
-        return Err(bad("gear_insertion.xml does not include panda_robot.xml"));
-    }
-    Ok(MODEL_XML.replacen(ROBOT_INCLUDE, &ROBOT_XML[start..end], 1))
+    crate::panda::splice_robot(MODEL_XML, "gear_insertion.xml")
 }
 
 /// Loads the GearInsertion model from the embedded MJCF (share it between envs with
@@ -261,13 +244,7 @@ impl GearInsertion {
     /// plate (see [`GearTask::sample_start`]).
     pub fn with_model(config: GearConfig, model: Arc<Model>) -> Result<Self, EnvError> {
         config.validate()?;
-        let control = |e: ControlError| match e {
-            ControlError::Mujoco(e) => EnvError::Physics(e),
-            other => EnvError::InvalidSpec {
-                name: "GearConfig controllers".into(),
-                reason: other.to_string(),
-            },
-        };
+        let control = crate::panda::control_error("GearConfig controllers");
         let arm = Arm::panda(&model).map_err(control)?;
         let osc = Osc::new(config.osc.clone(), *arm.limits(), READY_POSE).map_err(control)?;
         let ids = Ids {

@@ -34,7 +34,9 @@ use olx_experts::furniture::non_markovian::NonMarkovianOneLegConfig;
 use olx_experts::furniture::{MarkovianOneLegExpert, NonMarkovianOneLegExpert};
 use olx_experts::gear::non_markovian::NonMarkovianGearConfig;
 use olx_experts::gear::{MarkovianGearExpert, NonMarkovianGearExpert};
-use olx_experts::kitchen::KitchenExpert;
+use olx_experts::kitchen::{
+    KitchenExpert, KitchenExpertError, NonMarkovianKitchenConfig, NonMarkovianKitchenExpert,
+};
 use olx_experts::pusht::non_markovian::NonMarkovianConfigError;
 use olx_experts::pusht::{MarkovianPushExpert, NonMarkovianConfig, NonMarkovianPushExpert};
 use olx_experts::Expert;
@@ -387,6 +389,55 @@ impl TaskName {
             images: false,
         }
     }
+
+    /// The keys a policy trained on `expert`'s demos reads by default: all of
+    /// [`TaskName::obs_keys`], except that a Kitchen policy trained on the non-Markovian
+    /// expert's demos does not see `subtask_sequence` (the expert follows a plan the policy
+    /// cannot observe, as the robot cannot see the plan of the original human data).
+    pub fn policy_keys(self, expert: ExpertName) -> Vec<ObsKey> {
+        let mut keys = self.obs_keys();
+        if self == Self::Kitchen && expert == ExpertName::NonMarkovian {
+            keys.retain(|k| k.name != "subtask_sequence");
+        }
+        keys
+    }
+
+    /// The low-dim inputs named `names`, in that order, each one of [`TaskName::obs_keys`].
+    /// Errors with the first name that is not one of the task's keys.
+    pub fn policy_inputs_of<S: AsRef<str>>(self, names: &[S]) -> Result<PolicyInputs, UnknownKey> {
+        let keys = self.obs_keys();
+        let low_dim = names
+            .iter()
+            .map(|n| {
+                let n = n.as_ref();
+                keys.iter()
+                    .find(|k| k.name == n)
+                    .map(|k| k.field)
+                    .ok_or_else(|| UnknownKey {
+                        task: self,
+                        key: n.to_string(),
+                        available: keys.iter().map(|k| k.name).collect(),
+                    })
+            })
+            .collect::<Result<_, _>>()?;
+        Ok(PolicyInputs {
+            low_dim,
+            extra: Vec::new(),
+            images: false,
+        })
+    }
+}
+
+/// A low-dim key that is not one of the task's ([`TaskName::obs_keys`]).
+#[derive(Debug, Clone, PartialEq, Eq, thiserror::Error)]
+#[error("`{key}` is not an observation key of {task} (keys: {available:?})")]
+pub struct UnknownKey {
+    /// The task.
+    pub task: TaskName,
+    /// The key asked for.
+    pub key: String,
+    /// The task's keys.
+    pub available: Vec<&'static str>,
 }
 
 impl PolicyInputs {
@@ -424,8 +475,9 @@ pub enum ExpertName {
     Markovian,
     /// The Markovian expert with injected hidden state (latent plan, sticky transitions,
     /// latent-count alignment maneuvers, idle pauses; see
-    /// [`olx_experts::pusht::NonMarkovianConfig`], [`NonMarkovianGearConfig`] and
-    /// [`NonMarkovianOneLegConfig`]).
+    /// [`olx_experts::pusht::NonMarkovianConfig`], [`NonMarkovianGearConfig`],
+    /// [`NonMarkovianOneLegConfig`] and, for Kitchen, sticky transitions and pauses with the
+    /// plan hidden from the policy, [`NonMarkovianKitchenConfig`]).
     NonMarkovian,
 }
 
@@ -435,8 +487,9 @@ pub const EXPERTS: [ExpertName; 2] = [ExpertName::Markovian, ExpertName::NonMark
 /// A config's `[non_markovian]` table: the injections of the non-Markovian expert of the
 /// config's task, kept as written and read as that task's own config when the expert is
 /// built ([`NonMarkovianConfig`] for Push-T, [`NonMarkovianGearConfig`] for
-/// GearInsertion, [`NonMarkovianOneLegConfig`] for FurnitureSimOneLeg), so an unknown key is an error that names it. Empty (the default): the
-/// expert's default injections.
+/// GearInsertion, [`NonMarkovianOneLegConfig`] for FurnitureSimOneLeg,
+/// [`NonMarkovianKitchenConfig`] for Kitchen), so an unknown key is an error that names it.
+/// Empty (the default): the expert's default injections.
 ///
 /// ```
 /// use olx::catalog::{ExpertName, Injections, TaskName};
@@ -467,14 +520,6 @@ pub enum ExpertConfigError {
     /// A value is out of range.
     #[error(transparent)]
     Invalid(#[from] NonMarkovianConfigError),
-    /// The task has no such expert yet.
-    #[error("{task} has no {expert} expert yet")]
-    Unavailable {
-        /// The task.
-        task: TaskName,
-        /// The expert asked for.
-        expert: ExpertName,
-    },
     /// The expert's model of the scene did not load.
     #[error("the {task} expert's scene model: {message}")]
     Model {
@@ -525,8 +570,7 @@ impl ExpertName {
     }
 
     /// A fresh expert for `task` with the default injections. Panics where
-    /// [`ExpertName::make_with`] errors with the defaults: for an expert the task does not
-    /// have yet (Kitchen's non-Markovian one) or a scene model that does not load.
+    /// [`ExpertName::make_with`] errors with the defaults: a scene model that does not load.
     pub fn make(self, task: TaskName) -> TaskExpert {
         self.make_with(task, &Injections::default())
             .unwrap_or_else(|e| panic!("{e}"))
@@ -534,9 +578,8 @@ impl ExpertName {
 
     /// A fresh expert for `task`; `injections` configures the injections of
     /// [`ExpertName::NonMarkovian`] (ignored by the others). Errors when they do not parse
-    /// as the task's injection config or are out of range, with
-    /// [`ExpertConfigError::Unavailable`] for Kitchen's non-Markovian expert (not built yet),
-    /// and with [`ExpertConfigError::Model`] if the Kitchen model does not load.
+    /// as the task's injection config or are out of range, and with
+    /// [`ExpertConfigError::Model`] if the Kitchen model does not load.
     pub fn make_with(
         self,
         task: TaskName,
@@ -566,16 +609,22 @@ impl ExpertName {
             TaskName::FurnitureOneLeg => {
                 TaskExpert::OneLegMarkovian(Box::new(MarkovianOneLegExpert::new()))
             }
-            TaskName::Kitchen if nm => {
-                return Err(ExpertConfigError::Unavailable { task, expert: self })
-            }
             TaskName::Kitchen => {
-                let model_error = |e: olx_core::mj::Error| ExpertConfigError::Model {
-                    task,
-                    message: e.to_string(),
-                };
-                let model = kitchen_model().map_err(model_error)?;
-                TaskExpert::Kitchen(Box::new(KitchenExpert::new(&model).map_err(model_error)?))
+                let model_error = |message: String| ExpertConfigError::Model { task, message };
+                let model = kitchen_model().map_err(|e| model_error(e.to_string()))?;
+                if nm {
+                    let injections = injections.parse::<NonMarkovianKitchenConfig>(task)?;
+                    match NonMarkovianKitchenExpert::new(&model, injections) {
+                        Ok(e) => TaskExpert::KitchenNonMarkovian(Box::new(e)),
+                        Err(KitchenExpertError::Config(e)) => return Err(e.into()),
+                        Err(KitchenExpertError::Model(e)) => {
+                            return Err(model_error(e.to_string()))
+                        }
+                    }
+                } else {
+                    let e = KitchenExpert::new(&model).map_err(|e| model_error(e.to_string()))?;
+                    TaskExpert::Kitchen(Box::new(e))
+                }
             }
         })
     }
@@ -618,6 +667,9 @@ pub enum TaskExpert {
     OneLegNonMarkovian(Box<NonMarkovianOneLegExpert>),
     /// The Kitchen subtask experts chained by return-to-home (Markovian).
     Kitchen(Box<KitchenExpert>),
+    /// The non-Markovian Kitchen expert (sticky transitions, pauses; its policies do not see
+    /// the plan, [`TaskName::policy_keys`]).
+    KitchenNonMarkovian(Box<NonMarkovianKitchenExpert>),
 }
 
 impl TaskExpert {
@@ -632,6 +684,7 @@ impl TaskExpert {
             Self::PushNonMarkovian(e) => serde_json::to_value(e.config()).unwrap_or_default(),
             Self::GearNonMarkovian(e) => serde_json::to_value(e.config()).unwrap_or_default(),
             Self::OneLegNonMarkovian(e) => serde_json::to_value(e.config()).unwrap_or_default(),
+            Self::KitchenNonMarkovian(e) => serde_json::to_value(e.config()).unwrap_or_default(),
         }
     }
 
@@ -644,6 +697,7 @@ impl TaskExpert {
             Self::OneLegMarkovian(e) => e.as_ref(),
             Self::OneLegNonMarkovian(e) => e.as_ref(),
             Self::Kitchen(e) => e.as_ref(),
+            Self::KitchenNonMarkovian(e) => e.as_ref(),
         }
     }
 
@@ -656,6 +710,7 @@ impl TaskExpert {
             Self::OneLegMarkovian(e) => e.as_mut(),
             Self::OneLegNonMarkovian(e) => e.as_mut(),
             Self::Kitchen(e) => e.as_mut(),
+            Self::KitchenNonMarkovian(e) => e.as_mut(),
         }
     }
 }
@@ -703,16 +758,7 @@ mod tests {
     fn every_expert_builds_with_its_defaults_and_records_its_settings() {
         for t in TASKS {
             for e in EXPERTS {
-                let x = match e.make_with(t, &Injections::default()) {
-                    Err(ExpertConfigError::Unavailable { task, expert }) => {
-                        assert_eq!(
-                            (task, expert),
-                            (TaskName::Kitchen, ExpertName::NonMarkovian)
-                        );
-                        continue;
-                    }
-                    x => x.unwrap(),
-                };
+                let x = e.make_with(t, &Injections::default()).unwrap();
                 let json = x.config_json();
                 match e {
                     ExpertName::Markovian => assert_eq!(json, serde_json::json!({})),
@@ -772,5 +818,27 @@ mod tests {
             .low_dim
             .unwrap();
         assert!((feats[5] - 0.0).abs() < 1e-6 && (feats[6] - 1.0).abs() < 1e-6);
+    }
+
+    #[test]
+    fn only_kitchen_non_markovian_policies_lose_a_key() {
+        for t in TASKS {
+            for e in EXPERTS {
+                let names: Vec<_> = t.policy_keys(e).iter().map(|k| k.name).collect();
+                let all: Vec<_> = t.obs_keys().iter().map(|k| k.name).collect();
+                if (t, e) == (TaskName::Kitchen, ExpertName::NonMarkovian) {
+                    assert_eq!(names, ["agent_pos", "object_state"]);
+                } else {
+                    assert_eq!(names, all, "{t} {e}");
+                }
+                let inputs = t.policy_inputs_of(&names).unwrap();
+                assert_eq!(inputs.low_dim.len(), names.len());
+            }
+        }
+        let e = TaskName::Kitchen
+            .policy_inputs_of(&["agent_pos", "tee_pose"])
+            .unwrap_err();
+        assert_eq!(e.key, "tee_pose");
+        assert!(e.to_string().contains("subtask_sequence"), "{e}");
     }
 }

@@ -115,13 +115,22 @@ pub fn expand_checkpoints(path: &Path, max: usize) -> Result<Vec<PathBuf>, Sweep
     Ok(out)
 }
 
-/// Loads one checkpoint as the sweep's chunk policy, reading `task`'s observation fields.
+/// Loads one checkpoint as the sweep's chunk policy. It reads the observation fields of the
+/// low-dim keys the checkpoint was trained on (its `inputs`), or, in a checkpoint without
+/// them, all of `task`'s ([`TaskName::policy_inputs`]). Errors with [`EvalError::Policy`]
+/// when the checkpoint does not load or names a key `task` does not have.
 pub fn load_policy(
     task: TaskName,
     checkpoint: &Path,
 ) -> Result<DiffusionAdapter<NetConfig>, EvalError> {
     let policy = Policy::<NetConfig>::load(checkpoint).map_err(EvalError::policy)?;
-    DiffusionAdapter::new(policy, task.policy_inputs())
+    let inputs = match &policy.meta().inputs {
+        Some(keys) => task
+            .policy_inputs_of(&keys.low_dim)
+            .map_err(EvalError::policy)?,
+        None => task.policy_inputs(),
+    };
+    DiffusionAdapter::new(policy, inputs)
 }
 
 /// Runs the sweep of `cfg` (see the module docs). Errors: [`SweepJobError`] for checkpoint

@@ -49,7 +49,8 @@ pub struct QuickstartConfig {
     /// The injections of the `non_markovian` expert, read as the task's own config (see
     /// [`Injections`]; default: that expert's defaults).
     pub non_markovian: Injections,
-    /// Training of every policy (`task`, `dataset` and `out` are set per expert).
+    /// Training of every policy (`task`, `dataset` and `out` are set per expert; an unset
+    /// `obs_keys` becomes the expert's [`TaskName::policy_keys`]).
     pub train: TrainJobConfig,
     /// Policies trained at once, each on its own thread with an equal share of the cores
     /// (default `None`: one per core, at most one per expert). Small networks train about
@@ -211,10 +212,17 @@ fn train_all(
             }
             std::fs::rename(&run, &prev).map_err(io_err(&run))?;
         }
+        // Unless the config names the keys, each policy reads what the catalog gives a
+        // policy of that expert's demos (Kitchen's non-Markovian one: no plan).
+        let obs_keys = cfg.train.obs_keys.clone().or_else(|| {
+            let keys = cfg.task.policy_keys(expert);
+            Some(keys.iter().map(|k| k.name.to_string()).collect())
+        });
         let tc = TrainJobConfig {
             task: cfg.task,
             dataset: d.path.clone(),
             out: run,
+            obs_keys,
             ..cfg.train.clone()
         };
         jobs.push((expert.as_str().to_string(), tc));

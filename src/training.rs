@@ -1,6 +1,6 @@
 //! `olx train`: a Diffusion Policy trained on a demo store of a task.
 //!
-//! The store's low-dim keys (those of [`TaskName::obs_keys`]) feed the policy; the network's
+//! The store's low-dim keys (those of [`TaskName::obs_keys`], or `obs_keys`) feed the policy; the network's
 //! input and output widths come from the store, everything else from [`TrainJobConfig`]
 //! (defaults: the laptop FiLM U-Net `[64, 128, 256]`, `T_o = 2`, `T_p = 15`, the laptop
 //! training preset). Checkpoints go to `<out>/checkpoints/` (`latest` and the top k by
@@ -19,7 +19,7 @@
 //! # Ok::<(), olx::training::TrainJobError>(())
 //! ```
 
-use crate::catalog::TaskName;
+use crate::catalog::{TaskName, UnknownKey};
 use candle_core::Device;
 use indicatif::{MultiProgress, ProgressBar, ProgressDrawTarget, ProgressStyle};
 use olx_core::dataset::{SamplerConfig, SplitConfig};
@@ -83,6 +83,11 @@ pub struct TrainJobConfig {
     pub val_ratio: f64,
     /// Seed of the train/validation split (default 42).
     pub split_seed: u64,
+    /// The low-dim keys the policy reads, in order, each one of the task's
+    /// ([`TaskName::obs_keys`]); default `None`: all of them. The checkpoints record the keys,
+    /// so evaluation feeds the policy the same ones. E.g. `["agent_pos", "object_state"]` for
+    /// a Kitchen policy that does not see the plan ([`TaskName::policy_keys`]).
+    pub obs_keys: Option<Vec<String>>,
     /// The network.
     pub net: NetSettings,
     /// The training loop (default the laptop preset, [`TrainConfig::laptop`]).
@@ -101,6 +106,7 @@ impl Default for TrainJobConfig {
             max_train_episodes: None,
             val_ratio: 0.05,
             split_seed: 42,
+            obs_keys: None,
             net: NetSettings::default(),
             train: TrainConfig::laptop(),
         }
@@ -149,6 +155,9 @@ pub enum TrainJobError {
         /// The error.
         source: SourceError,
     },
+    /// `obs_keys` names a key the task does not have.
+    #[error("train config: `obs_keys`: {0}")]
+    UnknownKey(#[from] UnknownKey),
     /// The policy could not be built or trained.
     #[error(transparent)]
     Policy(#[from] olx_policy::error::PolicyError),
@@ -189,7 +198,30 @@ impl TrainJobConfig {
         if !(0.0..1.0).contains(&self.val_ratio) {
             return bad("val_ratio", self.val_ratio.to_string(), "must be in [0, 1)");
         }
+        if let Some(keys) = &self.obs_keys {
+            if keys.is_empty() {
+                return bad(
+                    "obs_keys",
+                    "[]".into(),
+                    "must name at least one key (or be unset)",
+                );
+            }
+            self.task.policy_inputs_of(keys)?;
+        }
         Ok(())
+    }
+
+    /// The low-dim keys the policy reads: `obs_keys`, or all of the task's.
+    pub fn input_keys(&self) -> Vec<String> {
+        match &self.obs_keys {
+            Some(keys) => keys.clone(),
+            None => self
+                .task
+                .obs_keys()
+                .iter()
+                .map(|k| k.name.to_string())
+                .collect(),
+        }
     }
 }
 
@@ -220,12 +252,7 @@ fn train(
     let started = Instant::now();
     let horizon = cfg.t_o + cfg.t_p - 1;
     let keys = SourceKeys {
-        low_dim: cfg
-            .task
-            .obs_keys()
-            .iter()
-            .map(|k| k.name.to_string())
-            .collect(),
+        low_dim: cfg.input_keys(),
         action: cfg.task.action_key().to_string(),
         ..SourceKeys::default()
     };

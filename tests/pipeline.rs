@@ -7,9 +7,10 @@ use olx::core::env::Env;
 use olx::demos::{generate_demos, DemosConfig, DemosError, IfExists};
 use olx::eval::{PolicyEntry, SweepConfig};
 use olx::evaluate::{
-    expand_checkpoints, record_policy_gifs, run_sweep, SweepJobConfig, SweepJobError, VideoSettings,
+    expand_checkpoints, load_policy, record_policy_gifs, run_sweep, SweepJobConfig, SweepJobError,
+    VideoSettings,
 };
-use olx::training::{train_policy, NetSettings, TrainJobConfig};
+use olx::training::{train_policy, NetSettings, TrainJobConfig, TrainJobError};
 use std::path::Path;
 
 fn demos(out: &Path, episodes: usize, threads: usize) -> DemosConfig {
@@ -224,6 +225,66 @@ fn demos_train_sweep_end_to_end() {
     let e =
         record_policy_gifs(TaskName::PushTM, &r.checkpoints[0], "m", &bad, dir.path()).unwrap_err();
     assert!(e.to_string().contains("ceiling"), "{e}");
+}
+
+#[test]
+fn a_policy_reads_the_keys_it_was_trained_on() {
+    let dir = tempfile::tempdir().unwrap();
+    let store = dir.path().join("demos.zarr");
+    generate_demos(&demos(&store, 3, 1)).unwrap();
+    let mut tc = TrainJobConfig {
+        dataset: store,
+        out: dir.path().join("run"),
+        t_p: 4,
+        steps: Some(2),
+        val_ratio: 0.0,
+        obs_keys: Some(vec!["tee_pose".into()]),
+        net: NetSettings {
+            down_dims: vec![8, 16],
+            diffusion_step_embed_dim: 8,
+            ..NetSettings::default()
+        },
+        ..TrainJobConfig::default()
+    };
+    tc.train.batch_size = 8;
+    tc.train.warmup_steps = 1;
+    tc.train.progress = false;
+    let r = train_policy(&tc).unwrap();
+    let meta = olx::policy::checkpoint::read_meta::<olx::policy::net::NetConfig>(
+        r.checkpoints.last().unwrap(),
+    )
+    .unwrap();
+    assert_eq!(meta.model.low_dim, 4, "tee_pose alone");
+    assert_eq!(meta.inputs.unwrap().low_dim, ["tee_pose"]);
+    // The sweep feeds it the T pose only (all of Push-T's keys would be 7 values wide).
+    let cfg = SweepJobConfig {
+        task: TaskName::PushTM,
+        out: dir.path().join("sweep"),
+        max_checkpoints: 1,
+        sweep: SweepConfig {
+            t_exec: vec![2],
+            episodes: 1,
+            n_envs: 1,
+            max_steps: Some(3),
+            print_table: false,
+            policies: vec![PolicyEntry {
+                name: "tee".into(),
+                checkpoints: vec![r.checkpoint_dir.to_string_lossy().into_owned()],
+            }],
+            ..SweepConfig::default()
+        },
+    };
+    assert_eq!(run_sweep(&cfg).unwrap().n_episodes, 1);
+    // A checkpoint naming a key the task lacks is refused by name.
+    let e = load_policy(TaskName::GearInsertion, r.checkpoints.last().unwrap())
+        .err()
+        .unwrap();
+    assert!(e.to_string().contains("tee_pose"), "{e}");
+    // So is a config naming one.
+    tc.obs_keys = Some(vec!["agent_pos".into(), "gear_state".into()]);
+    let e = train_policy(&tc).unwrap_err();
+    assert!(matches!(e, TrainJobError::UnknownKey(_)), "{e}");
+    assert!(e.to_string().contains("gear_state"), "{e}");
 }
 
 #[test]

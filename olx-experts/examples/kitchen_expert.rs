@@ -2,13 +2,14 @@
 //! plans, with the env's default observation noise.
 //!
 //! ```text
-//! cargo run --release -p olx-experts --example kitchen_expert -- [WHAT] [EPISODES] [STEPS] [-v]
+//! cargo run --release -p olx-experts --example kitchen_expert -- [WHAT] [EPISODES] [STEPS] [-v] [--non-markovian]
 //! ```
 //! `WHAT` is a subtask name (`microwave`, `kettle`, `slide`, `light`, `topknob`, `bottomknob`,
 //! `hinge`), `all` (each subtask alone; the default) or `chain` (the seeded 4-subtask plans).
 //! Alone, an episode succeeds when the subtask is done and the arm is back home (the stage
 //! advances) within `STEPS` (default 200); chained, when the env's success test holds within
 //! `STEPS` (default 280). Episode `k` uses seed `k` (observation noise; the plan, chained).
+//! `--non-markovian` runs the chains with the non-Markovian expert (default injections).
 //! `-v` prints each episode's phases; the environment variable `KITCHEN_TRACE` prints every
 //! step's phase and state, `KITCHEN_CONTACTS` (alone) every step's contacts. The chained run
 //! reports how many episodes the expert's phase record flags as oscillating (re-entered a
@@ -16,7 +17,7 @@
 
 use olx_core::env::Env;
 use olx_core::stats::{wilson_interval, Z_95};
-use olx_experts::kitchen::KitchenExpert;
+use olx_experts::kitchen::{KitchenExpert, NonMarkovianKitchenConfig, NonMarkovianKitchenExpert};
 use olx_experts::Expert;
 use olx_tasks::kitchen::{load_model, Kitchen, KitchenConfig, Plan, Subtask};
 
@@ -104,14 +105,21 @@ fn alone(task: Subtask, episodes: u64, steps: usize, verbose: bool) {
     );
 }
 
-fn chain(episodes: u64, steps: usize, verbose: bool) {
+fn chain(episodes: u64, steps: usize, verbose: bool, non_markovian: bool) {
     let model = load_model().unwrap();
     let config = KitchenConfig {
         max_steps: steps,
         ..KitchenConfig::default()
     };
     let mut env = Kitchen::with_model(config, model.clone()).unwrap();
-    let mut expert = KitchenExpert::new(&model).unwrap();
+    let mut expert: Box<dyn Expert> = if non_markovian {
+        let cfg = NonMarkovianKitchenConfig::default();
+        Box::new(NonMarkovianKitchenExpert::new(&model, cfg).unwrap())
+    } else {
+        Box::new(KitchenExpert::new(&model).unwrap())
+    };
+    // Reads the phase for the trace (the Markovian machine's, also under the injections).
+    let mut tracer = KitchenExpert::new(&model).unwrap();
     let (mut wins, mut oscillations, mut win_steps) = (0u64, 0u64, 0usize);
     for seed in 0..episodes {
         let mut history = vec![env.reset(seed).unwrap()];
@@ -120,8 +128,8 @@ fn chain(episodes: u64, steps: usize, verbose: bool) {
         loop {
             let a = expert.act(&history[history.len().saturating_sub(2)..]);
             if std::env::var_os("KITCHEN_TRACE").is_some() {
-                let sc = expert.scene(history.last().unwrap()).unwrap();
-                let (task, phase) = expert.phase(&sc);
+                let sc = tracer.scene(history.last().unwrap()).unwrap();
+                let (task, phase) = tracer.phase(&sc);
                 println!(
                     "    {:3} {:?} {:?} ee {:.3} {:.3} {:.3} w {:.3}",
                     env.steps(),
@@ -146,7 +154,8 @@ fn chain(episodes: u64, steps: usize, verbose: bool) {
         if success {
             win_steps += env.steps();
         }
-        oscillations += u64::from(expert.oscillated());
+        let oscillated = !expert.keep_episode();
+        oscillations += u64::from(oscillated);
         if verbose || !success {
             println!(
                 "  seed {seed}: plan {:?}: {} after {} steps, achieved {:?}, oscillated {}, {failure:?}",
@@ -158,15 +167,16 @@ fn chain(episodes: u64, steps: usize, verbose: bool) {
                     .filter(|t| env.achieved().contains(*t))
                     .map(|t| t.name())
                     .collect::<Vec<_>>(),
-                expert.oscillated()
+                oscillated
             );
         }
     }
     let ci = wilson_interval(wins, episodes, Z_95);
     let (lo, hi) = (ci.low, ci.high);
     println!(
-        "chain ({steps} steps): {wins}/{episodes} = {:.1}% (95% CI {:.1}–{:.1}%), oscillated \
+        "{}chain ({steps} steps): {wins}/{episodes} = {:.1}% (95% CI {:.1}–{:.1}%), oscillated \
          {oscillations}, successes after {:.0} steps on average",
+        if non_markovian { "non-Markovian " } else { "" },
         100.0 * wins as f64 / episodes as f64,
         100.0 * lo,
         100.0 * hi,
@@ -177,7 +187,8 @@ fn chain(episodes: u64, steps: usize, verbose: bool) {
 fn main() {
     let args: Vec<String> = std::env::args().skip(1).collect();
     let verbose = args.iter().any(|a| a == "-v");
-    let pos: Vec<&String> = args.iter().filter(|a| *a != "-v").collect();
+    let non_markovian = args.iter().any(|a| a == "--non-markovian");
+    let pos: Vec<&String> = args.iter().filter(|a| !a.starts_with('-')).collect();
     let what = pos.first().map(|s| s.as_str()).unwrap_or("all");
     let episodes: u64 = pos
         .get(1)
@@ -185,7 +196,7 @@ fn main() {
         .unwrap_or(20);
     let steps: Option<usize> = pos.get(2).map(|s| s.parse().expect("STEPS"));
     match what {
-        "chain" => chain(episodes, steps.unwrap_or(280), verbose),
+        "chain" => chain(episodes, steps.unwrap_or(280), verbose, non_markovian),
         "all" => {
             for t in Subtask::ALL {
                 alone(t, episodes, steps.unwrap_or(200), verbose);

@@ -84,6 +84,11 @@ pub struct CheckpointMeta<C> {
     pub action_dim: usize,
     /// Hash of the training dataset.
     pub dataset_hash: Option<String>,
+    /// The dataset keys the policy was trained on (low-dim keys in concatenation order,
+    /// image and conditioning keys), when the training source named them; `None` in
+    /// checkpoints written before this field existed.
+    #[serde(default)]
+    pub inputs: Option<crate::train::SourceKeys>,
     /// Epochs completed.
     pub epochs_done: usize,
     /// Optimizer steps done.

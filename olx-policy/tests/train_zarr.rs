@@ -217,6 +217,10 @@ fn tiny_diffusion_net_trains_from_zarr_and_acts() {
     let meta = checkpoint::read_meta::<NetConfig>(&report.latest).unwrap();
     assert_eq!(meta.dataset_hash.as_deref(), Some(store_hash.as_str()));
     assert_eq!(meta.normalization, train.normalization().unwrap());
+    // The checkpoint names the keys the policy reads, for evaluation to rebuild its inputs.
+    let mut trained_on = keys();
+    trained_on.action = "action".into();
+    assert_eq!(meta.inputs.as_ref(), Some(&trained_on));
 
     let mut policy = Policy::<NetConfig>::load(&report.latest).unwrap();
     policy.reset(2);

@@ -123,6 +123,12 @@ impl Controller {
         to_action(arm, scene, fingers)
     }
 
+    /// The action that holds the arm where it is (zero joint velocity plus the gravity
+    /// feed-forward), with the fingers commanded `fingers`.
+    pub fn hold(&self, scene: &Scene, fingers: Fingers) -> Vec<f64> {
+        to_action([0.0; 7], scene, fingers)
+    }
+
     /// The action that returns the arm to [`RESET_ARM_QPOS`] in joint space, fingers open.
     pub fn home(&self, scene: &Scene) -> Vec<f64> {
         let arm =

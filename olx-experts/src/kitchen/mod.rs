@@ -30,13 +30,21 @@
 //! frame acts identically (tested). The expert also *records* the phases it passes through,
 //! which does not influence its actions: [`KitchenExpert::oscillated`] tells whether a
 //! subtask re-entered a phase it had left (the authors discard such demos).
+//!
+//! **Non-Markovian.** [`NonMarkovianKitchenExpert`] ([`non_markovian`]) follows the same plan
+//! with the same machines plus sticky decisions and idle pauses; the policy trained on its
+//! demos is not given the plan (the analogue of the original's human data).
 
 pub mod control;
 pub mod fsm;
+pub mod non_markovian;
 pub mod scene;
 
 pub use control::{Controller, Fingers};
 pub use fsm::{Command, KitchenPhase};
+pub use non_markovian::{
+    KitchenExpertError, KitchenMode, NonMarkovianKitchenConfig, NonMarkovianKitchenExpert,
+};
 pub use scene::{Scene, SceneReader};
 
 use crate::expert::Expert;

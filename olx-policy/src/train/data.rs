@@ -146,6 +146,12 @@ pub trait BatchSource {
     fn normalization(&self) -> Result<Normalization>;
     /// A hash identifying the dataset (stored in checkpoints, checked on resume).
     fn dataset_hash(&self) -> Option<String>;
+    /// The dataset keys the batches are built from, when the source reads named keys
+    /// (stored in checkpoints, so that evaluation feeds the policy the same observations;
+    /// default `None`).
+    fn source_keys(&self) -> Option<super::SourceKeys> {
+        None
+    }
 }
 
 /// One episode held in memory: per-frame low-dim observations and actions.

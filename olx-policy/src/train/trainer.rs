@@ -25,6 +25,7 @@ use super::data::{Batch, BatchSource, Normalization};
 use super::init::SeededVarMap;
 use super::optim::{clip_grad_norm, cosine_with_warmup, AdamW, Ema};
 use super::rng::SeededRng;
+use super::zarr_source::SourceKeys;
 use crate::checkpoint::{self, CheckpointMeta, EpochRecord, TopKEntry, WeightSet};
 use crate::config::{ModelConfig, TrainConfig};
 use crate::error::{PolicyError, Result};
@@ -148,6 +149,7 @@ pub struct Trainer<C: ModelConfig> {
     ddim: Ddim,
     norm: Normalization,
     dataset_hash: Option<String>,
+    inputs: Option<SourceKeys>,
     rng: SeededRng,
     epochs_done: usize,
     history: Vec<EpochRecord>,
@@ -174,6 +176,7 @@ impl<C: ModelConfig> Trainer<C> {
             cfg,
             norm,
             train.dataset_hash(),
+            train.source_keys(),
             out_dir.as_ref(),
             device,
         )
@@ -184,6 +187,7 @@ impl<C: ModelConfig> Trainer<C> {
         cfg: TrainConfig,
         norm: Normalization,
         dataset_hash: Option<String>,
+        inputs: Option<SourceKeys>,
         out_dir: &Path,
         device: Device,
     ) -> Result<Self> {
@@ -222,6 +226,7 @@ impl<C: ModelConfig> Trainer<C> {
             ddim,
             norm,
             dataset_hash,
+            inputs,
             epochs_done: 0,
             history: Vec::new(),
             top_k: Vec::new(),
@@ -254,6 +259,7 @@ impl<C: ModelConfig> Trainer<C> {
             meta.train.clone(),
             meta.normalization.clone(),
             hash,
+            meta.inputs.clone(),
             out_dir.as_ref(),
             device,
         )?;
@@ -560,6 +566,7 @@ impl<C: ModelConfig> Trainer<C> {
             horizon: t,
             action_dim: self.model.action_dim(),
             dataset_hash: self.dataset_hash.clone(),
+            inputs: self.inputs.clone(),
             epochs_done: self.epochs_done,
             global_step: self.opt.step_count(),
             ema_updates: self.ema.as_ref().map_or(0, |e| e.updates()),

@@ -375,4 +375,8 @@ impl BatchSource for SequenceSource {
     fn dataset_hash(&self) -> Option<String> {
         Some(self.hash.clone())
     }
+
+    fn source_keys(&self) -> Option<SourceKeys> {
+        Some(self.keys.clone())
+    }
 }

@@ -51,7 +51,7 @@ use std::str::FromStr;
 use std::sync::{Arc, OnceLock};
 
 /// A benchmark task known by name.
-#[derive(Debug, Clone, Copy, PartialEq, Eq, Hash, Serialize, Deserialize)]
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Hash, PartialOrd, Ord, Serialize, Deserialize)]
 pub enum TaskName {
     /// Push-T, ManiSkill-like: delta xy actions, overlap success, 200 steps.
     #[serde(rename = "pusht-m")]
@@ -468,7 +468,7 @@ impl FromStr for TaskName {
 }
 
 /// A scripted expert known by name.
-#[derive(Debug, Clone, Copy, PartialEq, Eq, Hash, Serialize, Deserialize)]
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Hash, PartialOrd, Ord, Serialize, Deserialize)]
 #[serde(rename_all = "snake_case")]
 pub enum ExpertName {
     /// The task's deterministic, Markovian state machine or planner.

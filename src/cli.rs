@@ -1,4 +1,5 @@
-//! The `olx` command-line tool: `demos`, `train`, `sweep`, `eval`, `plot` and `quickstart`.
+//! The `olx` command-line tool: `demos`, `train`, `sweep`, `eval`, `plot`, `quickstart` and
+//! `experiment`.
 //!
 //! Every job command reads a TOML config whose fields all have defaults, in three layers:
 //! the built-in defaults, then the file given with `--config`, then each `--set key=value`
@@ -21,6 +22,7 @@ use crate::eval::{PolicyEntry, SweepConfig};
 use crate::evaluate::{
     expand_checkpoints, record_policy_gifs, run_sweep, SweepJobConfig, VideoSettings,
 };
+use crate::experiment::{results_markdown, run_experiment, ExperimentConfig};
 use crate::quickstart::{run_quickstart, QuickstartConfig};
 use crate::report::{format_table, read_episodes_csv, success_horizon};
 use crate::training::{train_policy, TrainJobConfig};
@@ -111,6 +113,14 @@ pub enum Command {
     /// max_checkpoints, [train]
     /// (as `olx train`), [sweep] (as `olx sweep`'s [sweep]), [videos] (seeds, t_exec, camera, size).
     Quickstart(ConfigArgs),
+    /// Run an experiment grid: demos, one policy per arm, a sweep per arm and T_exec, the
+    /// tables, plots and RESULTS.md; a rerun reuses every finished stage.
+    ///
+    /// Keys: name, out, [grid] (tasks, experts, demos, t_o, double_encoder, seeds),
+    /// demo_seed_base, [noise], [non_markovian.<task>], [train] (as `olx train`), train_jobs,
+    /// max_checkpoints, [sweep] (as `olx sweep`'s), [[expect]] (task, expert, t_o,
+    /// double_encoder, shape = "decreasing" | "inverted_u" | "increasing" | "flat").
+    Experiment(ConfigArgs),
 }
 
 /// Arguments of `olx eval`.
@@ -390,6 +400,21 @@ pub fn run(cli: Cli) -> Result<(), Box<dyn std::error::Error>> {
             println!(
                 "quick start done in {:.1} min; results in {}",
                 r.total_s / 60.0,
+                cfg.out.display()
+            );
+        }
+        Command::Experiment(a) => {
+            let Some(cfg) = job_config::<ExperimentConfig>(&a)? else {
+                return Ok(());
+            };
+            let r = run_experiment(&cfg)?;
+            print!("{}", results_markdown(&cfg, &r.arms));
+            println!(
+                "{} done in {:.1} min ({} arms trained, {} points swept now); results in {}",
+                cfg.name,
+                r.total_s / 60.0,
+                r.trained.len(),
+                r.swept.len(),
                 cfg.out.display()
             );
         }

@@ -19,6 +19,7 @@ pub mod cli;
 pub mod demos;
 pub mod eval;
 pub mod evaluate;
+pub mod experiment;
 pub mod plot;
 mod progress;
 pub mod quickstart;

@@ -18,7 +18,15 @@ fn olx(args: &[&str]) -> (bool, String, String) {
 fn help_lists_every_command_and_their_keys() {
     let (ok, out, _) = olx(&["--help"]);
     assert!(ok);
-    for cmd in ["demos", "train", "sweep", "eval", "plot", "quickstart"] {
+    for cmd in [
+        "demos",
+        "train",
+        "sweep",
+        "eval",
+        "plot",
+        "quickstart",
+        "experiment",
+    ] {
         assert!(out.contains(cmd), "{cmd} missing from\n{out}");
     }
     let (ok, out, _) = olx(&["train", "--help"]);
@@ -91,6 +99,24 @@ fn shipped_presets_are_valid_configs() {
         }
     }
     assert!(seen > 0, "no presets in {}", dir.display());
+    // The experiment presets, one folder per experiment.
+    let mut experiments = 0;
+    for entry in std::fs::read_dir(dir.join("experiments")).unwrap() {
+        for file in std::fs::read_dir(entry.unwrap().path()).unwrap() {
+            let path = file.unwrap().path();
+            let (ok, out, err) = olx(&[
+                "experiment",
+                "--print-config",
+                "--config",
+                path.to_str().unwrap(),
+            ]);
+            assert!(ok, "{}: {err}", path.display());
+            let cfg: toml::Table = toml::from_str(&out).unwrap();
+            assert!(cfg["grid"]["tasks"].is_array(), "{}", path.display());
+            experiments += 1;
+        }
+    }
+    assert!(experiments >= 5, "{experiments} experiment presets");
 }
 
 #[test]

@@ -1,0 +1,869 @@
+//! Experiment grids: one config describes a whole experiment of the paper (task × expert ×
+//! demos × `T_o` × double encoder × training seed, each policy swept over `T_exec`), and
+//! [`run_experiment`] runs it, resuming after an interruption without redoing finished work.
+//!
+//! Every combination of the [`Grid`]'s lists is an *arm*: one trained policy. The stages, and
+//! what a rerun reuses:
+//! - **demos**: one store per (task, expert) with the most demos any arm asks of it
+//!   (`demos/<task>_<expert>.zarr`); an arm with fewer trains on the first of them
+//!   (`max_train_episodes`). A store made with other settings is regenerated.
+//! - **training**: `runs/<arm>/`, finished when `runs/<arm>/train.json` (the run's report,
+//!   written last) exists. An unfinished run starts over.
+//! - **sweep points**: each (arm, `T_exec`) is its own sweep of the arm's best
+//!   `max_checkpoints` checkpoints into `points/<arm>/texec<T>/`, finished when its
+//!   `summary.json` exists and was made with the same episodes, seeds and time limit.
+//! - **tables**: from every point's `episodes.csv`: `episodes.csv` (every episode, the policy
+//!   named after its arm), `success_horizon.csv` (n, successes, rate, 95% Wilson interval and
+//!   the checkpoint chosen per arm and `T_exec`: among the kept checkpoints, the one with the
+//!   highest success rate, as the paper selects), `success_horizon[_<task>].png/.svg`, and
+//!   `RESULTS.md`: each arm's curve shape against the paper's ([`Expectation`]).
+//!
+//! ```no_run
+//! use olx::experiment::{run_experiment, ExperimentConfig};
+//!
+//! let cfg: ExperimentConfig = toml::from_str(r#"
+//!     name = "expert_markovianity"
+//!     out = "results/expert_markovianity"
+//!     [grid]
+//!     tasks = ["pusht-m"]
+//!     experts = ["markovian", "non_markovian"]
+//!     demos = [300]
+//!     [[expect]]
+//!     expert = "markovian"
+//!     shape = "decreasing"
+//! "#)?;
+//! let report = run_experiment(&cfg)?;
+//! for arm in &report.arms {
+//!     println!("{}: {:?}", arm.label, arm.shape);
+//! }
+//! # Ok::<(), Box<dyn std::error::Error>>(())
+//! ```
+
+use crate::catalog::{ExpertName, Injections, TaskName};
+use crate::demos::{generate_demos, DemosConfig, DemosError, DemosReport, IfExists};
+use crate::eval::{PolicyEntry, SweepConfig, SweepSummary};
+use crate::evaluate::{run_sweep, SweepJobConfig, SweepJobError};
+use crate::report::{
+    read_episodes_csv, success_horizon, write_atomic, write_episodes_csv,
+    write_success_horizon_csv, EpisodeRecord, HorizonPoint,
+};
+use crate::training::{train_policies, TrainJobConfig, TrainJobError, TrainJobReport};
+use olx_experts::noise::ExecutionNoise;
+use serde::{Deserialize, Serialize};
+use std::collections::BTreeMap;
+use std::fmt::Write as _;
+use std::path::{Path, PathBuf};
+use std::time::Instant;
+
+/// The lists whose every combination is an arm (a trained policy).
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+#[serde(default, deny_unknown_fields)]
+pub struct Grid {
+    /// Tasks (default `["pusht-m"]`).
+    pub tasks: Vec<TaskName>,
+    /// Experts whose demos train the policies (default both).
+    pub experts: Vec<ExpertName>,
+    /// Training demos per policy (default `[300]`).
+    pub demos: Vec<usize>,
+    /// Context lengths `T_o` (default `[2]`).
+    pub t_o: Vec<usize>,
+    /// Without (`false`) and/or with (`true`) the double encoder (default `[false]`); `true`
+    /// uses `train.net.double_encoder`, or the default short-range branch when that is unset.
+    pub double_encoder: Vec<bool>,
+    /// Training seeds, added to `train.train.seed` (default `[0]`).
+    pub seeds: Vec<u64>,
+}
+
+impl Default for Grid {
+    fn default() -> Self {
+        Self {
+            tasks: vec![TaskName::PushTM],
+            experts: crate::catalog::EXPERTS.to_vec(),
+            demos: vec![300],
+            t_o: vec![2],
+            double_encoder: vec![false],
+            seeds: vec![0],
+        }
+    }
+}
+
+/// The shape of a success-horizon curve, judged with two-proportion z-tests at 95%
+/// ([`classify`]).
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize, Deserialize)]
+#[serde(rename_all = "snake_case")]
+pub enum Shape {
+    /// No `T_exec` is significantly better than the shortest, and the longest is
+    /// significantly worse than it: reactive execution is best.
+    Decreasing,
+    /// The best `T_exec` is longer than the shortest and significantly better than both the
+    /// shortest and the longest.
+    InvertedU,
+    /// The longest `T_exec` is significantly better than the shortest.
+    Increasing,
+    /// None of the above at this many episodes.
+    Flat,
+}
+
+impl Shape {
+    fn describe(self) -> &'static str {
+        match self {
+            Self::Decreasing => "decreasing",
+            Self::InvertedU => "inverted U",
+            Self::Increasing => "increasing",
+            Self::Flat => "flat (no significant trend)",
+        }
+    }
+}
+
+/// What the paper found for the arms it matches (every set field must match; unset fields
+/// match anything). Used for `RESULTS.md`'s agreement column.
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct Expectation {
+    /// Only this task.
+    pub task: Option<TaskName>,
+    /// Only this expert.
+    pub expert: Option<ExpertName>,
+    /// Only this `T_o`.
+    pub t_o: Option<usize>,
+    /// Only with (or without) the double encoder.
+    pub double_encoder: Option<bool>,
+    /// The paper's curve shape.
+    pub shape: Shape,
+}
+
+/// An experiment (TOML; every field has a default).
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+#[serde(default, deny_unknown_fields)]
+pub struct ExperimentConfig {
+    /// Name (the heading of `RESULTS.md`; default `"experiment"`).
+    pub name: String,
+    /// Output folder (default `"results/experiment"`).
+    pub out: PathBuf,
+    /// The arms.
+    pub grid: Grid,
+    /// First demo seed (default 0).
+    pub demo_seed_base: u64,
+    /// Executed-action noise of the demos (default none; see [`DemosConfig::noise`]).
+    pub noise: Option<ExecutionNoise>,
+    /// The non-Markovian injections per task name (e.g. `[non_markovian.pusht-m]`; default
+    /// the experts' defaults).
+    pub non_markovian: BTreeMap<String, Injections>,
+    /// Training of every arm (`task`, `dataset`, `out`, `t_o`, `max_train_episodes`,
+    /// `obs_keys` and the double encoder are set per arm; `train.seed` is offset by the
+    /// arm's seed). Default: the quick start's.
+    pub train: TrainJobConfig,
+    /// Policies trained at once (default one per core, see `QuickstartConfig::train_jobs`).
+    pub train_jobs: Option<usize>,
+    /// Checkpoints evaluated per arm, best validation DDIM MSE first (default 1; the paper: 5).
+    pub max_checkpoints: usize,
+    /// The sweep of every arm (`policies` and `title` are filled in). Default: the quick
+    /// start's (the paper's ten `T_exec`, 50 episodes on 50 environments).
+    pub sweep: SweepConfig,
+    /// The paper's curve shapes, for `RESULTS.md` (default none).
+    pub expect: Vec<Expectation>,
+}
+
+impl Default for ExperimentConfig {
+    fn default() -> Self {
+        let q = crate::quickstart::QuickstartConfig::default();
+        Self {
+            name: "experiment".into(),
+            out: PathBuf::from("results/experiment"),
+            grid: Grid::default(),
+            demo_seed_base: 0,
+            noise: None,
+            non_markovian: BTreeMap::new(),
+            train: q.train,
+            train_jobs: None,
+            max_checkpoints: 1,
+            sweep: q.sweep,
+            expect: Vec::new(),
+        }
+    }
+}
+
+/// One trained policy of the grid.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Hash, PartialOrd, Ord, Serialize, Deserialize)]
+pub struct Arm {
+    /// The task.
+    pub task: TaskName,
+    /// The expert whose demos train it.
+    pub expert: ExpertName,
+    /// Training demos.
+    pub demos: usize,
+    /// Context length.
+    pub t_o: usize,
+    /// With the double encoder.
+    pub double_encoder: bool,
+    /// Training seed offset.
+    pub seed: u64,
+}
+
+impl Arm {
+    /// The arm's folder name: `<task>_<expert>_d<demos>_to<T_o>[_de]_s<seed>`.
+    pub fn id(&self) -> String {
+        format!(
+            "{}_{}_d{}_to{}{}_s{}",
+            self.task,
+            self.expert,
+            self.demos,
+            self.t_o,
+            if self.double_encoder { "_de" } else { "" },
+            self.seed
+        )
+    }
+
+    /// The arm's name in tables and plots: the values of the grid's dimensions that vary,
+    /// e.g. `non_markovian` or `markovian, T_o=8, DE`.
+    pub fn label(&self, grid: &Grid) -> String {
+        let mut parts = Vec::new();
+        if grid.tasks.len() > 1 {
+            parts.push(self.task.to_string());
+        }
+        if grid.experts.len() > 1 {
+            parts.push(self.expert.to_string());
+        }
+        if grid.demos.len() > 1 {
+            parts.push(format!("{} demos", self.demos));
+        }
+        if grid.t_o.len() > 1 {
+            parts.push(format!("T_o={}", self.t_o));
+        }
+        if grid.double_encoder.len() > 1 {
+            parts.push(if self.double_encoder { "DE" } else { "no DE" }.into());
+        }
+        if grid.seeds.len() > 1 {
+            parts.push(format!("seed {}", self.seed));
+        }
+        if parts.is_empty() {
+            self.expert.to_string()
+        } else {
+            parts.join(", ")
+        }
+    }
+
+    fn matches(&self, e: &Expectation) -> bool {
+        e.task.is_none_or(|t| t == self.task)
+            && e.expert.is_none_or(|x| x == self.expert)
+            && e.t_o.is_none_or(|t| t == self.t_o)
+            && e.double_encoder.is_none_or(|d| d == self.double_encoder)
+    }
+}
+
+impl ExperimentConfig {
+    /// Every arm, in the grid's order (task, expert, demos, `T_o`, double encoder, seed).
+    pub fn arms(&self) -> Vec<Arm> {
+        let g = &self.grid;
+        let mut out = Vec::new();
+        for &task in &g.tasks {
+            for &expert in &g.experts {
+                for &demos in &g.demos {
+                    for &t_o in &g.t_o {
+                        for &double_encoder in &g.double_encoder {
+                            for &seed in &g.seeds {
+                                out.push(Arm {
+                                    task,
+                                    expert,
+                                    demos,
+                                    t_o,
+                                    double_encoder,
+                                    seed,
+                                });
+                            }
+                        }
+                    }
+                }
+            }
+        }
+        out
+    }
+
+    /// Checks the grid: no empty list, no zero demos or `T_o`, no repeated value, and
+    /// `non_markovian` keys that name tasks. Errors with [`ExperimentError::InvalidConfig`].
+    pub fn validate(&self) -> Result<(), ExperimentError> {
+        let bad = |field: &'static str, reason: String| {
+            Err(ExperimentError::InvalidConfig { field, reason })
+        };
+        fn repeated<T: PartialEq>(v: &[T]) -> bool {
+            v.iter().enumerate().any(|(i, x)| v[..i].contains(x))
+        }
+        let g = &self.grid;
+        let lists = [
+            ("grid.tasks", g.tasks.is_empty(), repeated(&g.tasks)),
+            ("grid.experts", g.experts.is_empty(), repeated(&g.experts)),
+            ("grid.demos", g.demos.is_empty(), repeated(&g.demos)),
+            ("grid.t_o", g.t_o.is_empty(), repeated(&g.t_o)),
+            (
+                "grid.double_encoder",
+                g.double_encoder.is_empty(),
+                repeated(&g.double_encoder),
+            ),
+            ("grid.seeds", g.seeds.is_empty(), repeated(&g.seeds)),
+        ];
+        for (field, empty, rep) in lists {
+            if empty {
+                return bad(field, "must list at least one value".into());
+            }
+            if rep {
+                return bad(field, "lists a value twice".into());
+            }
+        }
+        if g.demos.contains(&0) {
+            return bad("grid.demos", "0 demos".into());
+        }
+        if g.t_o.contains(&0) {
+            return bad("grid.t_o", "T_o must be at least 1".into());
+        }
+        for key in self.non_markovian.keys() {
+            if key.parse::<TaskName>().is_err() {
+                return bad(
+                    "non_markovian",
+                    format!("`{key}` is not a task name (tables are keyed by task)"),
+                );
+            }
+        }
+        if self.sweep.t_exec.is_empty() {
+            return bad("sweep.t_exec", "must list at least one T_exec".into());
+        }
+        Ok(())
+    }
+
+    fn injections(&self, task: TaskName) -> Injections {
+        self.non_markovian
+            .get(task.as_str())
+            .cloned()
+            .unwrap_or_default()
+    }
+}
+
+/// One arm's results.
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+pub struct ArmResult {
+    /// The arm.
+    pub arm: Arm,
+    /// Its folder name.
+    pub id: String,
+    /// Its name in the tables.
+    pub label: String,
+    /// Its curve, one point per `T_exec` (best checkpoint each).
+    pub points: Vec<HorizonPoint>,
+    /// The curve's shape.
+    pub shape: Shape,
+    /// The best point.
+    pub peak: Option<HorizonPoint>,
+    /// The paper's shape for this arm, if an [`Expectation`] matches it.
+    pub expected: Option<Shape>,
+}
+
+/// What [`run_experiment`] did and found (also written as `experiment.json`).
+#[derive(Debug, Clone, Serialize, Deserialize)]
+pub struct ExperimentReport {
+    /// The config run.
+    pub config: ExperimentConfig,
+    /// Every arm's results.
+    pub arms: Vec<ArmResult>,
+    /// Demo stores made or reused.
+    pub demos: Vec<DemosReport>,
+    /// Arms trained in this run (finished ones are reused).
+    pub trained: Vec<String>,
+    /// Sweep points run in this run, as `<arm>/texec<T>` (finished ones are reused).
+    pub swept: Vec<String>,
+    /// Files written.
+    pub files: Vec<PathBuf>,
+    /// Wall-clock seconds of this run.
+    pub total_s: f64,
+}
+
+/// Why an experiment stopped.
+#[derive(Debug, thiserror::Error)]
+pub enum ExperimentError {
+    /// A config field is out of range.
+    #[error("experiment config: `{field}`: {reason}")]
+    InvalidConfig {
+        /// The field.
+        field: &'static str,
+        /// What is wrong.
+        reason: String,
+    },
+    /// Demo generation failed.
+    #[error("demos of {task} `{expert}`: {source}")]
+    Demos {
+        /// The task.
+        task: TaskName,
+        /// The expert.
+        expert: ExpertName,
+        /// The error.
+        source: DemosError,
+    },
+    /// Training an arm failed.
+    #[error("training arm {arm}: {source}")]
+    Train {
+        /// The arm's id.
+        arm: String,
+        /// The error.
+        source: Box<TrainJobError>,
+    },
+    /// A sweep point failed.
+    #[error("sweep of arm {arm}: {source}")]
+    Sweep {
+        /// The arm's id.
+        arm: String,
+        /// The error.
+        source: Box<SweepJobError>,
+    },
+    /// A file operation failed.
+    #[error("{path}: {source}")]
+    Io {
+        /// The path.
+        path: PathBuf,
+        /// The error.
+        source: std::io::Error,
+    },
+}
+
+fn io_err(path: &Path) -> impl FnOnce(std::io::Error) -> ExperimentError + '_ {
+    move |source| ExperimentError::Io {
+        path: path.to_path_buf(),
+        source,
+    }
+}
+
+fn write_json<T: Serialize>(path: &Path, value: &T) -> Result<(), ExperimentError> {
+    let json = serde_json::to_vec_pretty(value).map_err(|e| ExperimentError::Io {
+        path: path.to_path_buf(),
+        source: e.into(),
+    })?;
+    write_atomic(path, &json).map_err(io_err(path))
+}
+
+/// A two-proportion z-test at 95% (pooled): whether `a`'s rate is significantly above `b`'s.
+pub fn significantly_above(a: &HorizonPoint, b: &HorizonPoint) -> bool {
+    let (ka, na) = (a.rate.successes as f64, a.rate.n as f64);
+    let (kb, nb) = (b.rate.successes as f64, b.rate.n as f64);
+    if na == 0.0 || nb == 0.0 {
+        return false;
+    }
+    let (pa, pb) = (ka / na, kb / nb);
+    let p = (ka + kb) / (na + nb);
+    let se = (p * (1.0 - p) * (1.0 / na + 1.0 / nb)).sqrt();
+    if se == 0.0 {
+        return false;
+    }
+    (pa - pb) / se > 1.959_963_984_540_054
+}
+
+/// The shape of one curve (`points` of one arm, any order; see [`Shape`]).
+pub fn classify(points: &[HorizonPoint]) -> Shape {
+    let mut p: Vec<&HorizonPoint> = points.iter().collect();
+    p.sort_by_key(|x| x.t_exec);
+    let (Some(first), Some(last)) = (p.first(), p.last()) else {
+        return Shape::Flat;
+    };
+    let peak = best(points).expect("non-empty");
+    if peak.t_exec > first.t_exec
+        && significantly_above(peak, first)
+        && significantly_above(peak, last)
+    {
+        return Shape::InvertedU;
+    }
+    let any_above_first = p.iter().any(|x| significantly_above(x, first));
+    if !any_above_first && significantly_above(first, last) {
+        return Shape::Decreasing;
+    }
+    if significantly_above(last, first) {
+        return Shape::Increasing;
+    }
+    Shape::Flat
+}
+
+/// The point with the highest rate (the shortest `T_exec` among ties).
+fn best(points: &[HorizonPoint]) -> Option<&HorizonPoint> {
+    points.iter().min_by(|a, b| {
+        b.rate
+            .rate()
+            .total_cmp(&a.rate.rate())
+            .then(a.t_exec.cmp(&b.t_exec))
+    })
+}
+
+/// Whether a finished point's sweep used the settings `want` asks for.
+fn same_sweep(done: &SweepConfig, want: &SweepConfig) -> bool {
+    done.episodes == want.episodes
+        && done.seed_base == want.seed_base
+        && done.policy_seed == want.policy_seed
+        && done.max_steps == want.max_steps
+        && done.latency_steps == want.latency_steps
+        && done.transition_ms == want.transition_ms
+}
+
+fn point_dir(out: &Path, arm: &Arm, t_exec: usize) -> PathBuf {
+    out.join("points")
+        .join(arm.id())
+        .join(format!("texec{t_exec}"))
+}
+
+fn finished_point(dir: &Path, want: &SweepConfig) -> bool {
+    let Ok(text) = std::fs::read(dir.join("summary.json")) else {
+        return false;
+    };
+    match serde_json::from_slice::<SweepSummary>(&text) {
+        Ok(s) => same_sweep(&s.config, want) && dir.join("episodes.csv").is_file(),
+        Err(_) => false,
+    }
+}
+
+/// Runs the experiment of `cfg` (see the module docs), printing one line per stage to
+/// stderr. Errors: [`ExperimentError::InvalidConfig`] for a bad grid, and the stage's error
+/// (naming the arm) when demos, training or a sweep fails; finished stages stay on disk.
+pub fn run_experiment(cfg: &ExperimentConfig) -> Result<ExperimentReport, ExperimentError> {
+    cfg.validate()?;
+    let started = Instant::now();
+    let arms = cfg.arms();
+    std::fs::create_dir_all(&cfg.out).map_err(io_err(&cfg.out))?;
+
+    // Demos: one store per (task, expert), as large as its largest arm.
+    let mut stores: BTreeMap<(TaskName, ExpertName), usize> = BTreeMap::new();
+    for a in &arms {
+        let n = stores.entry((a.task, a.expert)).or_default();
+        *n = (*n).max(a.demos);
+    }
+    let mut demos = Vec::new();
+    let mut store_of = BTreeMap::new();
+    for (&(task, expert), &episodes) in &stores {
+        let dc = DemosConfig {
+            task,
+            expert,
+            episodes,
+            seed_base: cfg.demo_seed_base,
+            out: cfg.out.join("demos").join(format!("{task}_{expert}.zarr")),
+            if_exists: IfExists::Reuse,
+            noise: cfg.noise.clone(),
+            non_markovian: cfg.injections(task),
+            ..DemosConfig::default()
+        };
+        let r = match generate_demos(&dc) {
+            Err(DemosError::Mismatch { .. }) => generate_demos(&DemosConfig {
+                if_exists: IfExists::Overwrite,
+                ..dc
+            }),
+            r => r,
+        }
+        .map_err(|source| ExperimentError::Demos {
+            task,
+            expert,
+            source,
+        })?;
+        eprintln!(
+            "[{}] demos {task} {expert}: {} episodes{}",
+            cfg.name,
+            r.episodes,
+            if r.reused { ", reused" } else { "" }
+        );
+        store_of.insert((task, expert), r.path.clone());
+        demos.push(r);
+    }
+
+    // Training: the arms without a finished run.
+    let mut jobs = Vec::new();
+    let mut reports: BTreeMap<String, TrainJobReport> = BTreeMap::new();
+    for a in &arms {
+        let id = a.id();
+        let run = cfg.out.join("runs").join(&id);
+        let done = run.join("train.json");
+        if let Ok(text) = std::fs::read(&done) {
+            if let Ok(r) = serde_json::from_slice::<TrainJobReport>(&text) {
+                reports.insert(id, r);
+                continue;
+            }
+        }
+        if run.exists() {
+            std::fs::remove_dir_all(&run).map_err(io_err(&run))?;
+        }
+        let mut net = cfg.train.net.clone();
+        net.double_encoder = if a.double_encoder {
+            Some(net.double_encoder.unwrap_or_default())
+        } else {
+            None
+        };
+        let mut train = cfg.train.train.clone();
+        train.seed = train.seed.wrapping_add(a.seed);
+        let obs_keys = cfg.train.obs_keys.clone().or_else(|| {
+            let keys = a.task.policy_keys(a.expert);
+            Some(keys.iter().map(|k| k.name.to_string()).collect())
+        });
+        let tc = TrainJobConfig {
+            task: a.task,
+            dataset: store_of[&(a.task, a.expert)].clone(),
+            out: run,
+            t_o: a.t_o,
+            max_train_episodes: Some(a.demos),
+            obs_keys,
+            net,
+            train,
+            ..cfg.train.clone()
+        };
+        jobs.push((id, tc));
+    }
+    let trained: Vec<String> = jobs.iter().map(|(id, _)| id.clone()).collect();
+    if !jobs.is_empty() {
+        let t = Instant::now();
+        for ((id, tc), r) in jobs.iter().zip(train_policies(&jobs, cfg.train_jobs)) {
+            let r = r.map_err(|source| ExperimentError::Train {
+                arm: id.clone(),
+                source: Box::new(source),
+            })?;
+            write_json(&tc.out.join("train.json"), &r)?;
+            reports.insert(id.clone(), r);
+        }
+        eprintln!(
+            "[{}] trained {} arms in {:.1} s",
+            cfg.name,
+            jobs.len(),
+            t.elapsed().as_secs_f64()
+        );
+    }
+
+    // Sweep points: each (arm, T_exec) not yet finished.
+    let mut swept = Vec::new();
+    for a in &arms {
+        let id = a.id();
+        for &t_exec in &cfg.sweep.t_exec {
+            let dir = point_dir(&cfg.out, a, t_exec);
+            let want = SweepConfig {
+                t_exec: vec![t_exec],
+                title: format!("{id}, T_exec = {t_exec}"),
+                print_table: false,
+                policies: vec![PolicyEntry {
+                    name: a.label(&cfg.grid),
+                    checkpoints: vec![reports[&id].checkpoint_dir.to_string_lossy().into_owned()],
+                }],
+                ..cfg.sweep.clone()
+            };
+            if finished_point(&dir, &want) {
+                continue;
+            }
+            let t = Instant::now();
+            let s = run_sweep(&SweepJobConfig {
+                task: a.task,
+                out: dir,
+                max_checkpoints: cfg.max_checkpoints,
+                sweep: want,
+            })
+            .map_err(|source| ExperimentError::Sweep {
+                arm: id.clone(),
+                source: Box::new(source),
+            })?;
+            let p = s.points.first();
+            eprintln!(
+                "[{}] {id} T_exec {t_exec}: {} in {:.1} s",
+                cfg.name,
+                p.map_or("no episodes".into(), |p| format!(
+                    "{}/{}",
+                    p.rate.successes, p.rate.n
+                )),
+                t.elapsed().as_secs_f64()
+            );
+            swept.push(format!("{id}/texec{t_exec}"));
+        }
+    }
+
+    let (results, files) = write_tables(cfg, &arms)?;
+    let report = ExperimentReport {
+        config: cfg.clone(),
+        arms: results,
+        demos,
+        trained,
+        swept,
+        files,
+        total_s: started.elapsed().as_secs_f64(),
+    };
+    write_json(&cfg.out.join("experiment.json"), &report)?;
+    Ok(report)
+}
+
+/// Reads every point of `arms` and writes the experiment's tables, plots and `RESULTS.md`.
+fn write_tables(
+    cfg: &ExperimentConfig,
+    arms: &[Arm],
+) -> Result<(Vec<ArmResult>, Vec<PathBuf>), ExperimentError> {
+    let mut records: Vec<EpisodeRecord> = Vec::new();
+    let mut results = Vec::new();
+    for a in arms {
+        let mut arm_records = Vec::new();
+        for &t_exec in &cfg.sweep.t_exec {
+            let path = point_dir(&cfg.out, a, t_exec).join("episodes.csv");
+            arm_records.extend(read_episodes_csv(&path).map_err(io_err(&path))?);
+        }
+        let points = success_horizon(&arm_records);
+        let expected = cfg
+            .expect
+            .iter()
+            .rev()
+            .find(|e| a.matches(e))
+            .map(|e| e.shape);
+        results.push(ArmResult {
+            arm: *a,
+            id: a.id(),
+            label: a.label(&cfg.grid),
+            shape: classify(&points),
+            peak: best(&points).cloned(),
+            points,
+            expected,
+        });
+        records.extend(arm_records);
+    }
+    let out = &cfg.out;
+    let mut files = Vec::new();
+    let episodes = out.join("episodes.csv");
+    write_episodes_csv(&episodes, &records).map_err(io_err(&episodes))?;
+    files.push(episodes);
+    let all: Vec<HorizonPoint> = results.iter().flat_map(|r| r.points.clone()).collect();
+    let table = out.join("success_horizon.csv");
+    write_success_horizon_csv(&table, &all).map_err(io_err(&table))?;
+    files.push(table);
+    for &task in &cfg.grid.tasks {
+        let points: Vec<HorizonPoint> = results
+            .iter()
+            .filter(|r| r.arm.task == task)
+            .flat_map(|r| r.points.clone())
+            .collect();
+        let stem = if cfg.grid.tasks.len() > 1 {
+            out.join(format!("success_horizon_{task}"))
+        } else {
+            out.join("success_horizon")
+        };
+        let title = format!("{}: {}", cfg.name, task.title());
+        match crate::plot::plot_success_horizon(&points, &title, &stem) {
+            Ok((png, svg)) => files.extend([png, svg]),
+            Err(e) => eprintln!("warning: {task} plot not written: {e}"),
+        }
+    }
+    let md = out.join("RESULTS.md");
+    write_atomic(&md, results_markdown(cfg, &results).as_bytes()).map_err(io_err(&md))?;
+    files.push(md);
+    Ok((results, files))
+}
+
+fn percent(p: &HorizonPoint) -> String {
+    format!(
+        "{:.0}% [{:.0}, {:.0}] (T_exec {}, {}/{})",
+        100.0 * p.rate.rate(),
+        100.0 * p.ci.low,
+        100.0 * p.ci.high,
+        p.t_exec,
+        p.rate.successes,
+        p.rate.n
+    )
+}
+
+/// `RESULTS.md` of one experiment: per arm the rate at the shortest `T_exec`, the peak, the
+/// curve's shape and whether it agrees with the paper's.
+pub fn results_markdown(cfg: &ExperimentConfig, results: &[ArmResult]) -> String {
+    let mut s = String::new();
+    let _ = writeln!(s, "# {}\n", cfg.name);
+    let _ = writeln!(
+        s,
+        "{} arms, {} episodes per point, T_exec {:?}; the best of each arm's {} kept \
+         checkpoint(s) (by validation DDIM MSE) is chosen per T_exec by success rate. \
+         Rates with 95% Wilson intervals; shapes by two-proportion z-tests at 95% (see \
+         `olx::experiment::classify`).\n",
+        results.len(),
+        cfg.sweep.episodes,
+        cfg.sweep.t_exec,
+        cfg.max_checkpoints
+    );
+    let _ = writeln!(
+        s,
+        "| arm | shortest T_exec | peak | shape | paper | agrees |\n|---|---|---|---|---|---|"
+    );
+    for r in results {
+        let first = r.points.iter().min_by_key(|p| p.t_exec);
+        let (paper, agrees) = match r.expected {
+            Some(e) => (e.describe(), if e == r.shape { "yes" } else { "no" }),
+            None => ("–", "–"),
+        };
+        let _ = writeln!(
+            s,
+            "| {} | {} | {} | {} | {} | {} |",
+            r.label,
+            first.map_or("–".into(), percent),
+            r.peak.as_ref().map_or("–".into(), percent),
+            r.shape.describe(),
+            paper,
+            agrees
+        );
+    }
+    let disagreements = results
+        .iter()
+        .filter(|r| r.expected.is_some_and(|e| e != r.shape))
+        .count();
+    let judged = results.iter().filter(|r| r.expected.is_some()).count();
+    if judged > 0 {
+        let _ = writeln!(
+            s,
+            "\n{} of {judged} arms agree with the paper's shape.",
+            judged - disagreements
+        );
+    }
+    s
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use olx_core::stats::SuccessRate;
+
+    fn point(t_exec: usize, successes: u64, n: u64) -> HorizonPoint {
+        let rate = SuccessRate::new(successes, n).unwrap();
+        HorizonPoint {
+            policy: "p".into(),
+            t_o: 2,
+            t_exec,
+            checkpoint: "c".into(),
+            ci: rate.wilson95(),
+            rate,
+        }
+    }
+
+    #[test]
+    fn shapes_need_significant_differences() {
+        let curve = |k: &[u64]| -> Vec<HorizonPoint> {
+            k.iter()
+                .enumerate()
+                .map(|(i, &k)| point(i + 1, k, 50))
+                .collect()
+        };
+        assert_eq!(classify(&curve(&[45, 40, 30, 20])), Shape::Decreasing);
+        assert_eq!(classify(&curve(&[10, 30, 35, 12])), Shape::InvertedU);
+        assert_eq!(classify(&curve(&[10, 20, 30, 40])), Shape::Increasing);
+        // 11 vs 7 of 50 is noise, not a trend.
+        assert_eq!(classify(&curve(&[11, 9, 10, 7])), Shape::Flat);
+        // A peak at the first point that later points do not beat is not an inverted U.
+        assert_eq!(classify(&curve(&[40, 41, 20])), Shape::Decreasing);
+        assert_eq!(classify(&[]), Shape::Flat);
+    }
+
+    #[test]
+    fn the_grid_expands_to_every_combination_with_readable_labels() {
+        let mut cfg = ExperimentConfig::default();
+        cfg.grid.demos = vec![100, 200];
+        cfg.grid.t_o = vec![2, 8];
+        let arms = cfg.arms();
+        assert_eq!(arms.len(), 2 * 2 * 2);
+        assert_eq!(arms[0].id(), "pusht-m_markovian_d100_to2_s0");
+        assert_eq!(arms[0].label(&cfg.grid), "markovian, 100 demos, T_o=2");
+        let mut one = ExperimentConfig::default();
+        one.grid.experts = vec![ExpertName::NonMarkovian];
+        assert_eq!(one.arms()[0].label(&one.grid), "non_markovian");
+        cfg.validate().unwrap();
+        cfg.grid.t_o = vec![2, 2];
+        let e = cfg.validate().unwrap_err();
+        assert!(e.to_string().contains("grid.t_o"), "{e}");
+        let mut bad = ExperimentConfig::default();
+        bad.non_markovian
+            .insert("pusht".into(), Injections::default());
+        let e = bad.validate().unwrap_err();
+        assert!(e.to_string().contains("pusht"), "{e}");
+    }
+}

@@ -1,0 +1,106 @@
+//! An experiment grid at toy size: every arm trained and swept, the tables, plot and
+//! RESULTS.md written; a rerun redoes nothing, and a lost point is the only thing redone.
+
+use olx::catalog::{ExpertName, TaskName};
+use olx::eval::SweepConfig;
+use olx::experiment::{run_experiment, Expectation, ExperimentConfig, Grid, Shape};
+use std::path::Path;
+
+fn toy(out: &Path) -> ExperimentConfig {
+    let mut cfg = ExperimentConfig {
+        name: "toy".into(),
+        out: out.to_path_buf(),
+        grid: Grid {
+            tasks: vec![TaskName::PushTM],
+            experts: vec![ExpertName::Markovian],
+            demos: vec![2, 3],
+            ..Grid::default()
+        },
+        train_jobs: Some(1),
+        sweep: SweepConfig {
+            t_exec: vec![2, 4],
+            episodes: 2,
+            n_envs: 2,
+            max_steps: Some(5),
+            print_table: false,
+            ..SweepConfig::default()
+        },
+        expect: vec![Expectation {
+            task: None,
+            expert: Some(ExpertName::Markovian),
+            t_o: None,
+            double_encoder: None,
+            shape: Shape::Decreasing,
+        }],
+        ..ExperimentConfig::default()
+    };
+    cfg.train.t_p = 4;
+    cfg.train.steps = Some(1);
+    cfg.train.val_ratio = 0.0;
+    cfg.train.net.down_dims = vec![8, 16];
+    cfg.train.net.diffusion_step_embed_dim = 8;
+    cfg.train.train.batch_size = 4;
+    cfg.train.train.warmup_steps = 1;
+    cfg.train.train.progress = false;
+    cfg
+}
+
+#[test]
+fn a_grid_runs_once_and_resumes_only_what_is_missing() {
+    let dir = tempfile::tempdir().unwrap();
+    let cfg = toy(dir.path());
+    let r = run_experiment(&cfg).unwrap();
+    assert_eq!(r.trained.len(), 2);
+    assert_eq!(r.swept.len(), 4);
+    // One store for both arms, as large as the larger.
+    assert_eq!(r.demos.len(), 1);
+    assert_eq!(r.demos[0].episodes, 3);
+    assert_eq!(r.arms.len(), 2);
+    assert_eq!(r.arms[0].label, "2 demos");
+    for a in &r.arms {
+        assert_eq!(a.points.len(), 2, "{a:?}");
+        assert!(a.points.iter().all(|p| p.rate.n == 2));
+        assert_eq!(a.expected, Some(Shape::Decreasing));
+    }
+    for f in [
+        "episodes.csv",
+        "success_horizon.csv",
+        "RESULTS.md",
+        "experiment.json",
+    ] {
+        assert!(dir.path().join(f).is_file(), "{f}");
+    }
+    let csv = std::fs::read_to_string(dir.path().join("episodes.csv")).unwrap();
+    assert_eq!(csv.lines().count(), 1 + 2 * 2 * 2, "{csv}");
+    let md = std::fs::read_to_string(dir.path().join("RESULTS.md")).unwrap();
+    assert!(md.contains("| 3 demos |"), "{md}");
+
+    // A rerun trains and sweeps nothing and gives the same table.
+    let again = run_experiment(&cfg).unwrap();
+    assert!(
+        again.trained.is_empty() && again.swept.is_empty(),
+        "{again:?}"
+    );
+    assert_eq!(again.arms, r.arms);
+
+    // A lost point is swept again, and only it; so is every point of a changed sweep.
+    let lost = dir.path().join("points/pusht-m_markovian_d3_to2_s0/texec4");
+    std::fs::remove_dir_all(&lost).unwrap();
+    let third = run_experiment(&cfg).unwrap();
+    assert!(third.trained.is_empty());
+    assert_eq!(third.swept, ["pusht-m_markovian_d3_to2_s0/texec4"]);
+    assert_eq!(third.arms, r.arms);
+    let mut longer = cfg.clone();
+    longer.sweep.max_steps = Some(6);
+    assert_eq!(run_experiment(&longer).unwrap().swept.len(), 4);
+}
+
+#[test]
+fn a_bad_grid_is_named_before_anything_is_written() {
+    let dir = tempfile::tempdir().unwrap();
+    let mut cfg = toy(&dir.path().join("never"));
+    cfg.grid.demos = vec![];
+    let e = run_experiment(&cfg).unwrap_err();
+    assert!(e.to_string().contains("grid.demos"), "{e}");
+    assert!(!dir.path().join("never").exists());
+}

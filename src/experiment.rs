@@ -8,7 +8,8 @@
 //!   (`demos/<task>_<expert>.zarr`); an arm with fewer trains on the first of them
 //!   (`max_train_episodes`). A store made with other settings is regenerated.
 //! - **training**: `runs/<arm>/`, finished when `runs/<arm>/train.json` (the run's report,
-//!   written last) exists. An unfinished run starts over.
+//!   written last) exists. An unfinished run starts over, and so does every run of a store
+//!   made anew; a run that starts over drops the arm's sweep points.
 //! - **sweep points**: each (arm, `T_exec`) is its own sweep of the arm's best
 //!   `max_checkpoints` checkpoints into `points/<arm>/texec<T>/`, finished when its
 //!   `summary.json` exists and was made with the same episodes, seeds and time limit.
@@ -530,6 +531,8 @@ pub fn run_experiment(cfg: &ExperimentConfig) -> Result<ExperimentReport, Experi
     }
     let mut demos = Vec::new();
     let mut store_of = BTreeMap::new();
+    // Stores made in this run: the arms trained on an older one start over.
+    let mut fresh = Vec::new();
     for (&(task, expert), &episodes) in &stores {
         let dc = DemosConfig {
             task,
@@ -561,6 +564,9 @@ pub fn run_experiment(cfg: &ExperimentConfig) -> Result<ExperimentReport, Experi
             if r.reused { ", reused" } else { "" }
         );
         store_of.insert((task, expert), r.path.clone());
+        if !r.reused {
+            fresh.push((task, expert));
+        }
         demos.push(r);
     }
 
@@ -571,14 +577,20 @@ pub fn run_experiment(cfg: &ExperimentConfig) -> Result<ExperimentReport, Experi
         let id = a.id();
         let run = cfg.out.join("runs").join(&id);
         let done = run.join("train.json");
-        if let Ok(text) = std::fs::read(&done) {
-            if let Ok(r) = serde_json::from_slice::<TrainJobReport>(&text) {
-                reports.insert(id, r);
-                continue;
+        if !fresh.contains(&(a.task, a.expert)) {
+            if let Ok(text) = std::fs::read(&done) {
+                if let Ok(r) = serde_json::from_slice::<TrainJobReport>(&text) {
+                    reports.insert(id, r);
+                    continue;
+                }
             }
         }
-        if run.exists() {
-            std::fs::remove_dir_all(&run).map_err(io_err(&run))?;
+        // A new policy: its old run and sweep points go.
+        let points = cfg.out.join("points").join(&id);
+        for dir in [&run, &points] {
+            if dir.exists() {
+                std::fs::remove_dir_all(dir).map_err(io_err(dir))?;
+            }
         }
         let mut net = cfg.train.net.clone();
         net.double_encoder = if a.double_encoder {

@@ -93,6 +93,11 @@ fn a_grid_runs_once_and_resumes_only_what_is_missing() {
     let mut longer = cfg.clone();
     longer.sweep.max_steps = Some(6);
     assert_eq!(run_experiment(&longer).unwrap().swept.len(), 4);
+
+    // New demos make every policy of that store, and its points, new.
+    std::fs::remove_dir_all(dir.path().join("demos")).unwrap();
+    let fresh = run_experiment(&longer).unwrap();
+    assert_eq!((fresh.trained.len(), fresh.swept.len()), (2, 4));
 }
 
 #[test]

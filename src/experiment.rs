@@ -821,6 +821,60 @@ pub fn results_markdown(cfg: &ExperimentConfig, results: &[ArmResult]) -> String
     s
 }
 
+/// The folder of `experiment`'s presets in the source tree
+/// (`configs/experiments/<experiment>/`).
+pub fn preset_dir(experiment: &str) -> PathBuf {
+    Path::new(env!("CARGO_MANIFEST_DIR"))
+        .join("configs/experiments")
+        .join(experiment)
+}
+
+/// The `main` of an experiment example: `[PRESET] [--set KEY=VALUE ...]` from `args` (the
+/// program's arguments without its name). Loads `PRESET.toml` (default `laptop`) from
+/// [`preset_dir`]`(experiment)`, applies the overrides, runs it ([`run_experiment`]) and prints
+/// `RESULTS.md`. Errors name a missing preset (listing those there), a bad override or
+/// config, or the stage that failed.
+pub fn run_preset(
+    experiment: &str,
+    args: impl IntoIterator<Item = String>,
+) -> Result<ExperimentReport, Box<dyn std::error::Error>> {
+    let mut preset = "laptop".to_string();
+    let mut sets = Vec::new();
+    let mut it = args.into_iter();
+    while let Some(a) = it.next() {
+        if a == "--set" {
+            sets.push(it.next().ok_or("--set needs KEY=VALUE")?);
+        } else if let Some(kv) = a.strip_prefix("--set=") {
+            sets.push(kv.to_string());
+        } else {
+            preset = a;
+        }
+    }
+    let dir = preset_dir(experiment);
+    let path = dir.join(format!("{preset}.toml"));
+    if !path.is_file() {
+        let mut known: Vec<String> = std::fs::read_dir(&dir)
+            .into_iter()
+            .flatten()
+            .flatten()
+            .map(|e| e.path())
+            .filter(|p| p.extension().is_some_and(|e| e == "toml"))
+            .filter_map(|p| Some(p.file_stem()?.to_string_lossy().into_owned()))
+            .collect();
+        known.sort();
+        return Err(format!("{experiment} has no preset `{preset}` (presets: {known:?})").into());
+    }
+    let cfg: ExperimentConfig = crate::cli::resolve_config(Some(&path), &sets)?;
+    let report = run_experiment(&cfg)?;
+    print!("{}", results_markdown(&cfg, &report.arms));
+    eprintln!(
+        "done in {:.1} min; results in {}",
+        report.total_s / 60.0,
+        cfg.out.display()
+    );
+    Ok(report)
+}
+
 #[cfg(test)]
 mod tests {
     use super::*;

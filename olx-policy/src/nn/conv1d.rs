@@ -42,10 +42,12 @@ pub fn unfold1d(x: &Tensor, k: usize, stride: usize, padding: usize) -> Result<T
     if k == 1 && stride == 1 && padding == 0 {
         return Ok(x.clone());
     }
+    // `index_select` needs a contiguous input (an attention block's output may not be, nor
+    // its zero-padded copy).
     let x = if padding > 0 {
-        x.pad_with_zeros(1, padding, padding)?
+        x.pad_with_zeros(1, padding, padding)?.contiguous()?
     } else {
-        x.clone()
+        x.contiguous()?
     };
     let mut idx = Vec::with_capacity(t_out * k);
     for o in 0..t_out {
@@ -197,6 +199,23 @@ mod tests {
                     "k {k} s {stride} p {pad}: {g} vs {w}"
                 );
             }
+        }
+        Ok(())
+    }
+
+    /// A strided view (as an attention block's output can be) convolves as its contiguous
+    /// copy does, padded or not.
+    #[test]
+    fn non_contiguous_inputs_convolve_like_contiguous_ones() -> Result<()> {
+        for &(k, stride, pad) in &[(5, 1, 2), (3, 2, 0)] {
+            let map = VarMap::new();
+            let vb = VarBuilder::from_varmap(&map, DType::F64, &Device::Cpu);
+            let conv = Conv1d::new(3, 4, k, stride, pad, true, vb)?;
+            let x = test_tensor(&[2, 3, 7], 0.3)?.transpose(1, 2)?;
+            assert!(!x.is_contiguous());
+            let got: Vec<f64> = conv.forward(&x)?.flatten_all()?.to_vec1()?;
+            let want: Vec<f64> = conv.forward(&x.contiguous()?)?.flatten_all()?.to_vec1()?;
+            assert_eq!(got, want, "k {k} s {stride} p {pad}");
         }
         Ok(())
     }

@@ -1,0 +1,17 @@
+//! The paper's "Long Context Provides an Alternative to Action Chunking": policies with longer
+//! context lengths `T_o` (double encoder, cross-attention U-Net) on non-Markovian demos, swept
+//! over `T_exec`.
+//!
+//! ```text
+//! cargo run --release --example context_length -- [PRESET] [--set KEY=VALUE ...]
+//! ```
+//! `PRESET` names a file of `configs/experiments/context_length/` without `.toml`: `laptop` (the
+//! default, Push-T (M) at laptop size) or `paper` (FurnitureSimOneLeg at the paper's sizes). The
+//! run writes its tables, plot and `RESULTS.md` into the preset's `out` folder, prints
+//! `RESULTS.md`, and resumes where it stopped when run again (see `olx::experiment`).
+
+fn main() -> Result<(), Box<dyn std::error::Error>> {
+    olx::cli::init_threads();
+    olx::experiment::run_preset("context_length", std::env::args().skip(1))?;
+    Ok(())
+}

@@ -1,0 +1,16 @@
+//! The paper's double-encoder ablation: long-context cross-attention policies with
+//! and without the double encoder.
+//!
+//! ```text
+//! cargo run --release --example double_encoder -- [PRESET] [--set KEY=VALUE ...]
+//! ```
+//! `PRESET` names a file of `configs/experiments/double_encoder/` without `.toml`: `laptop` (the
+//! default, Push-T (M) at laptop size) or `paper` (FurnitureSimOneLeg at the paper's sizes). The
+//! run writes its tables, plot and `RESULTS.md` into the preset's `out` folder, prints
+//! `RESULTS.md`, and resumes where it stopped when run again (see `olx::experiment`).
+
+fn main() -> Result<(), Box<dyn std::error::Error>> {
+    olx::cli::init_threads();
+    olx::experiment::run_preset("double_encoder", std::env::args().skip(1))?;
+    Ok(())
+}

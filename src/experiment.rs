@@ -751,8 +751,25 @@ fn write_tables(
             Err(e) => eprintln!("warning: {task} plot not written: {e}"),
         }
     }
+    let choices = checkpoint_selection(&records);
+    if !choices.is_empty() {
+        let path = out.join("checkpoint_selection.csv");
+        write_checkpoint_selection_csv(&path, &choices).map_err(io_err(&path))?;
+        files.push(path);
+    }
     let md = out.join("RESULTS.md");
-    write_atomic(&md, results_markdown(cfg, &results).as_bytes()).map_err(io_err(&md))?;
+    let mut text = results_markdown(cfg, &results);
+    if !choices.is_empty() {
+        let _ = writeln!(
+            text,
+            "\nBest checkpoint's epoch / latest evaluated epoch, median over arms \
+             (`checkpoint_selection.csv`):\n\n| T_exec | median fraction |\n|---|---|"
+        );
+        for (t, m) in median_fraction_by_t_exec(&choices) {
+            let _ = writeln!(text, "| {t} | {m:.2} |");
+        }
+    }
+    write_atomic(&md, text.as_bytes()).map_err(io_err(&md))?;
     files.push(md);
     Ok((results, files))
 }
@@ -819,6 +836,98 @@ pub fn results_markdown(cfg: &ExperimentConfig, results: &[ArmResult]) -> String
         );
     }
     s
+}
+
+/// The epoch in a checkpoint's name (`…/epoch=0012-val_ddim_mse=…` → 12), if it has one.
+pub fn checkpoint_epoch(name: &str) -> Option<usize> {
+    let rest = &name[name.rfind("epoch=")? + "epoch=".len()..];
+    let digits: String = rest.chars().take_while(char::is_ascii_digit).collect();
+    digits.parse().ok()
+}
+
+/// Which checkpoint won one sweep point, against how far training went.
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+pub struct CheckpointChoice {
+    /// The policy (arm label).
+    pub policy: String,
+    /// Its context length.
+    pub t_o: usize,
+    /// The execution horizon.
+    pub t_exec: usize,
+    /// Epoch of the checkpoint with the highest success rate at this `T_exec`.
+    pub epoch: usize,
+    /// Epoch of the policy's latest evaluated checkpoint.
+    pub latest_epoch: usize,
+    /// `epoch / latest_epoch`: the paper's "optimal training duration".
+    pub fraction: f64,
+}
+
+/// The paper's checkpoint-selection analysis from sweep records: for every (policy, `T_o`,
+/// `T_exec`) whose policy had at least two checkpoints with epochs in their names evaluated,
+/// the winning checkpoint's epoch ([`success_horizon`]'s choice) over the latest evaluated
+/// one's. Sorted as [`success_horizon`].
+pub fn checkpoint_selection(records: &[EpisodeRecord]) -> Vec<CheckpointChoice> {
+    let mut epochs: BTreeMap<(&str, usize), Vec<usize>> = BTreeMap::new();
+    for r in records {
+        if let Some(e) = checkpoint_epoch(&r.checkpoint) {
+            let v = epochs.entry((&r.policy, r.t_o)).or_default();
+            if !v.contains(&e) {
+                v.push(e);
+            }
+        }
+    }
+    success_horizon(records)
+        .into_iter()
+        .filter_map(|p| {
+            let seen = epochs.get(&(p.policy.as_str(), p.t_o))?;
+            let latest = *seen.iter().max()?;
+            let epoch = checkpoint_epoch(&p.checkpoint)?;
+            (seen.len() >= 2 && latest > 0).then(|| CheckpointChoice {
+                fraction: epoch as f64 / latest as f64,
+                policy: p.policy,
+                t_o: p.t_o,
+                t_exec: p.t_exec,
+                epoch,
+                latest_epoch: latest,
+            })
+        })
+        .collect()
+}
+
+/// The median of each `T_exec`'s fractions in `choices`, by `T_exec`.
+pub fn median_fraction_by_t_exec(choices: &[CheckpointChoice]) -> Vec<(usize, f64)> {
+    let mut by: BTreeMap<usize, Vec<f64>> = BTreeMap::new();
+    for c in choices {
+        by.entry(c.t_exec).or_default().push(c.fraction);
+    }
+    by.into_iter()
+        .map(|(t, mut v)| {
+            v.sort_by(f64::total_cmp);
+            let n = v.len();
+            let m = if n % 2 == 1 {
+                v[n / 2]
+            } else {
+                0.5 * (v[n / 2 - 1] + v[n / 2])
+            };
+            (t, m)
+        })
+        .collect()
+}
+
+/// Writes `choices` as CSV: `policy,t_o,t_exec,epoch,latest_epoch,fraction`.
+pub fn write_checkpoint_selection_csv(
+    path: &Path,
+    choices: &[CheckpointChoice],
+) -> std::io::Result<()> {
+    let mut s = String::from("policy,t_o,t_exec,epoch,latest_epoch,fraction\n");
+    for c in choices {
+        let _ = writeln!(
+            s,
+            "{},{},{},{},{},{:.4}",
+            c.policy, c.t_o, c.t_exec, c.epoch, c.latest_epoch, c.fraction
+        );
+    }
+    write_atomic(path, s.as_bytes())
 }
 
 /// The folder of `experiment`'s presets in the source tree
@@ -908,6 +1017,44 @@ mod tests {
         // A peak at the first point that later points do not beat is not an inverted U.
         assert_eq!(classify(&curve(&[40, 41, 20])), Shape::Decreasing);
         assert_eq!(classify(&[]), Shape::Flat);
+    }
+
+    #[test]
+    fn checkpoint_selection_divides_the_winning_epoch_by_the_latest() {
+        assert_eq!(
+            checkpoint_epoch("runs/a/checkpoints/epoch=0012-val_ddim_mse=0.1"),
+            Some(12)
+        );
+        assert_eq!(checkpoint_epoch("runs/a/checkpoints/latest"), None);
+        let ep = |t_exec, epoch: usize, seed, success| EpisodeRecord {
+            policy: "m".into(),
+            t_o: 2,
+            t_exec,
+            checkpoint: format!("c/epoch={epoch:04}-val_ddim_mse=0.1"),
+            seed,
+            success,
+            steps: 10,
+            failure: None,
+        };
+        // T_exec 1 prefers epoch 5, T_exec 8 epoch 20 (the latest).
+        let records = vec![
+            ep(1, 5, 0, true),
+            ep(1, 5, 1, true),
+            ep(1, 20, 0, false),
+            ep(1, 20, 1, true),
+            ep(8, 5, 0, false),
+            ep(8, 5, 1, false),
+            ep(8, 20, 0, true),
+            ep(8, 20, 1, false),
+        ];
+        let c = checkpoint_selection(&records);
+        assert_eq!(c.len(), 2);
+        assert_eq!((c[0].t_exec, c[0].epoch, c[0].latest_epoch), (1, 5, 20));
+        assert!((c[0].fraction - 0.25).abs() < 1e-12);
+        assert_eq!((c[1].epoch, c[1].fraction), (20, 1.0));
+        assert_eq!(median_fraction_by_t_exec(&c), vec![(1, 0.25), (8, 1.0)]);
+        // One checkpoint per policy: nothing to analyse.
+        assert!(checkpoint_selection(&records[..2]).is_empty());
     }
 
     #[test]

@@ -263,11 +263,7 @@ impl NonMarkovianOneLegConfig {
             ("alignment.screw_final_sigma[1]", al.screw_final_sigma[1]),
             ("alignment.screw_final_sigma[2]", al.screw_final_sigma[2]),
         ];
-        for (field, value) in lengths {
-            if !(value.is_finite() && value >= 0.0) {
-                return Err(NonMarkovianConfigError::Length { field, value });
-            }
-        }
+        NonMarkovianConfigError::check_lengths(&lengths)?;
         let s = &self.sticky;
         let ranges = [
             ("sticky.descend_to_push", s.descend_to_push, 0),
@@ -287,17 +283,8 @@ impl NonMarkovianOneLegConfig {
             ("recovery_steps", [self.recovery_steps; 2], 1),
             ("waypoint_timeout", [self.waypoint_timeout; 2], 1),
         ];
-        for (field, [min, max], least) in ranges {
-            if min > max || min < least {
-                return Err(NonMarkovianConfigError::Range {
-                    field,
-                    min,
-                    max,
-                    least,
-                });
-            }
-        }
-        Ok(())
+        let ranges = ranges.map(|(field, [min, max], least)| (field, min, max, least));
+        NonMarkovianConfigError::check_ranges(&ranges)
     }
 }
 

@@ -263,20 +263,12 @@ impl NonMarkovianGearConfig {
             ("alignment.insert_sigma", al.insert_sigma),
             ("alignment.jitter_sigma", al.jitter_sigma),
         ];
-        for (field, value) in lengths {
-            if !(value.is_finite() && value >= 0.0) {
-                return Err(NonMarkovianConfigError::Length { field, value });
-            }
-        }
+        NonMarkovianConfigError::check_lengths(&lengths)?;
         let probabilities = [
             ("sticky.probability", self.sticky.probability),
             ("alignment.probability", al.probability),
         ];
-        for (field, value) in probabilities {
-            if !(0.0..=1.0).contains(&value) {
-                return Err(NonMarkovianConfigError::Probability { field, value });
-            }
-        }
+        NonMarkovianConfigError::check_probabilities(&probabilities)?;
         let p = &self.pauses;
         let ranges = [
             (
@@ -295,17 +287,7 @@ impl NonMarkovianGearConfig {
             ("pauses.gap_min..=gap_max", p.gap_min, p.gap_max, 1),
             ("pauses.len_min..=len_max", p.len_min, p.len_max, 1),
         ];
-        for (field, min, max, least) in ranges {
-            if min > max || min < least {
-                return Err(NonMarkovianConfigError::Range {
-                    field,
-                    min,
-                    max,
-                    least,
-                });
-            }
-        }
-        Ok(())
+        NonMarkovianConfigError::check_ranges(&ranges)
     }
 }
 

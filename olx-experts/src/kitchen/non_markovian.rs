@@ -112,30 +112,17 @@ impl NonMarkovianKitchenConfig {
     /// [0, 1], `k_min ≤ k_max`, pause gaps and lengths at least 1 step with `min ≤ max`.
     /// Errors with [`NonMarkovianConfigError`] naming the field.
     pub fn validate(&self) -> Result<(), NonMarkovianConfigError> {
-        let p = self.sticky.probability;
-        if !(0.0..=1.0).contains(&p) {
-            return Err(NonMarkovianConfigError::Probability {
-                field: "sticky.probability",
-                value: p,
-            });
-        }
+        NonMarkovianConfigError::check_probabilities(&[(
+            "sticky.probability",
+            self.sticky.probability,
+        )])?;
         let (s, q) = (&self.sticky, &self.pauses);
         let ranges = [
             ("sticky.k_min..=k_max", s.k_min, s.k_max, 0),
             ("pauses.gap_min..=gap_max", q.gap_min, q.gap_max, 1),
             ("pauses.len_min..=len_max", q.len_min, q.len_max, 1),
         ];
-        for (field, min, max, least) in ranges {
-            if min > max || min < least {
-                return Err(NonMarkovianConfigError::Range {
-                    field,
-                    min,
-                    max,
-                    least,
-                });
-            }
-        }
-        Ok(())
+        NonMarkovianConfigError::check_ranges(&ranges)
     }
 }
 

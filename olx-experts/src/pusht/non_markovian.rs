@@ -237,20 +237,12 @@ impl NonMarkovianConfig {
             ("alignment.lateral_sigma", self.alignment.lateral_sigma),
             ("alignment.jitter_sigma", self.alignment.jitter_sigma),
         ];
-        for (field, value) in lengths {
-            if !(value.is_finite() && value >= 0.0) {
-                return Err(NonMarkovianConfigError::Length { field, value });
-            }
-        }
+        NonMarkovianConfigError::check_lengths(&lengths)?;
         let probabilities = [
             ("sticky.probability", self.sticky.probability),
             ("alignment.probability", self.alignment.probability),
         ];
-        for (field, value) in probabilities {
-            if !(0.0..=1.0).contains(&value) {
-                return Err(NonMarkovianConfigError::Probability { field, value });
-            }
-        }
+        NonMarkovianConfigError::check_probabilities(&probabilities)?;
         let ranges = [
             (
                 "sticky.k_min..=k_max",
@@ -283,17 +275,7 @@ impl NonMarkovianConfig {
                 1,
             ),
         ];
-        for (field, min, max, least) in ranges {
-            if min > max || min < least {
-                return Err(NonMarkovianConfigError::Range {
-                    field,
-                    min,
-                    max,
-                    least,
-                });
-            }
-        }
-        Ok(())
+        NonMarkovianConfigError::check_ranges(&ranges)
     }
 }
 
@@ -328,6 +310,41 @@ pub enum NonMarkovianConfigError {
         /// The smallest allowed lower end.
         least: u32,
     },
+}
+
+impl NonMarkovianConfigError {
+    /// The first `(field, value)` that is negative or not finite, as [`Self::Length`].
+    pub(crate) fn check_lengths(lengths: &[(&'static str, f64)]) -> Result<(), Self> {
+        match lengths.iter().find(|(_, v)| !(v.is_finite() && *v >= 0.0)) {
+            Some(&(field, value)) => Err(Self::Length { field, value }),
+            None => Ok(()),
+        }
+    }
+
+    /// The first `(field, value)` outside `[0, 1]` (or NaN), as [`Self::Probability`].
+    pub(crate) fn check_probabilities(probabilities: &[(&'static str, f64)]) -> Result<(), Self> {
+        match probabilities.iter().find(|(_, v)| !(0.0..=1.0).contains(v)) {
+            Some(&(field, value)) => Err(Self::Probability { field, value }),
+            None => Ok(()),
+        }
+    }
+
+    /// The first `(field, min, max, least)` with `min > max` or `min < least`, as
+    /// [`Self::Range`].
+    pub(crate) fn check_ranges(ranges: &[(&'static str, u32, u32, u32)]) -> Result<(), Self> {
+        match ranges
+            .iter()
+            .find(|(_, min, max, least)| min > max || min < least)
+        {
+            Some(&(field, min, max, least)) => Err(Self::Range {
+                field,
+                min,
+                max,
+                least,
+            }),
+            None => Ok(()),
+        }
+    }
 }
 
 /// A standard normal draw (Box–Muller), clipped to ±[`CLIP_SIGMAS`] and scaled by `sigma`.

@@ -203,6 +203,23 @@ pub fn to_dataset_episode(
     b.meta(meta).build()
 }
 
+/// [`generate_demos`] with `cfg.if_exists` set to reuse a matching store and to replace one
+/// made with other settings (demo stores are derived data), as the quick start and the
+/// experiments keep theirs. Same errors, except the existing-store ones.
+pub fn generate_or_reuse_demos(cfg: &DemosConfig) -> Result<DemosReport, DemosError> {
+    let reuse = DemosConfig {
+        if_exists: IfExists::Reuse,
+        ..cfg.clone()
+    };
+    match generate_demos(&reuse) {
+        Err(DemosError::Mismatch { .. }) => generate_demos(&DemosConfig {
+            if_exists: IfExists::Overwrite,
+            ..reuse
+        }),
+        r => r,
+    }
+}
+
 /// Runs the config: see the module docs. Errors: [`DemosError::InvalidConfig`],
 /// [`DemosError::Exists`] / [`DemosError::Mismatch`] for an existing store,
 /// [`DemosError::TooFewSuccesses`], and the env, dataset and I/O errors.

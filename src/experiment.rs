@@ -41,7 +41,7 @@
 //! ```
 
 use crate::catalog::{ExpertName, Injections, TaskName};
-use crate::demos::{generate_demos, DemosConfig, DemosError, DemosReport, IfExists};
+use crate::demos::{generate_or_reuse_demos, DemosConfig, DemosError, DemosReport};
 use crate::eval::{PolicyEntry, SweepConfig, SweepSummary};
 use crate::evaluate::{run_sweep, SweepJobConfig, SweepJobError};
 use crate::report::{
@@ -540,19 +540,11 @@ pub fn run_experiment(cfg: &ExperimentConfig) -> Result<ExperimentReport, Experi
             episodes,
             seed_base: cfg.demo_seed_base,
             out: cfg.out.join("demos").join(format!("{task}_{expert}.zarr")),
-            if_exists: IfExists::Reuse,
             noise: cfg.noise.clone(),
             non_markovian: cfg.injections(task),
             ..DemosConfig::default()
         };
-        let r = match generate_demos(&dc) {
-            Err(DemosError::Mismatch { .. }) => generate_demos(&DemosConfig {
-                if_exists: IfExists::Overwrite,
-                ..dc
-            }),
-            r => r,
-        }
-        .map_err(|source| ExperimentError::Demos {
+        let r = generate_or_reuse_demos(&dc).map_err(|source| ExperimentError::Demos {
             task,
             expert,
             source,

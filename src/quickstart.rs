@@ -16,7 +16,7 @@
 //! - `quickstart.json` — the config and the time each stage took.
 
 use crate::catalog::{ExpertName, Injections, TaskName};
-use crate::demos::{generate_demos, DemosConfig, DemosError, DemosReport, IfExists};
+use crate::demos::{generate_or_reuse_demos, DemosConfig, DemosError, DemosReport};
 use crate::eval::{PolicyEntry, SweepConfig, SweepSummary};
 use crate::evaluate::{
     expand_checkpoints, record_policy_gifs, run_sweep, RecordError, RecordedEpisode,
@@ -259,20 +259,12 @@ pub fn run_quickstart(cfg: &QuickstartConfig) -> Result<QuickstartReport, Quicks
             episodes: cfg.demos,
             seed_base: cfg.demo_seed_base,
             out: cfg.out.join("demos").join(format!("{expert}.zarr")),
-            if_exists: IfExists::Reuse,
             noise: cfg.noise.clone(),
             non_markovian: cfg.non_markovian.clone(),
             ..DemosConfig::default()
         };
-        let r = match generate_demos(&dc) {
-            // A store from other settings: regenerate it (it is derived data).
-            Err(DemosError::Mismatch { .. }) => generate_demos(&DemosConfig {
-                if_exists: IfExists::Overwrite,
-                ..dc
-            }),
-            r => r,
-        }
-        .map_err(|source| QuickstartError::Demos { expert, source })?;
+        let r = generate_or_reuse_demos(&dc)
+            .map_err(|source| QuickstartError::Demos { expert, source })?;
         eprintln!(
             "[quickstart] {} demos of `{expert}` ({} steps){}",
             r.episodes,

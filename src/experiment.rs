@@ -592,21 +592,17 @@ pub fn run_experiment(cfg: &ExperimentConfig) -> Result<ExperimentReport, Experi
         };
         let mut train = cfg.train.train.clone();
         train.seed = train.seed.wrapping_add(a.seed);
-        let obs_keys = cfg.train.obs_keys.clone().or_else(|| {
-            let keys = a.task.policy_keys(a.expert);
-            Some(keys.iter().map(|k| k.name.to_string()).collect())
-        });
-        let tc = TrainJobConfig {
+        let mut tc = TrainJobConfig {
             task: a.task,
             dataset: store_of[&(a.task, a.expert)].clone(),
             out: run,
             t_o: a.t_o,
             max_train_episodes: Some(a.demos),
-            obs_keys,
             net,
             train,
             ..cfg.train.clone()
         };
+        tc.obs_keys = Some(tc.obs_keys_for(a.expert));
         jobs.push((id, tc));
     }
     let trained: Vec<String> = jobs.iter().map(|(id, _)| id.clone()).collect();

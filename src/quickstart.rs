@@ -212,19 +212,15 @@ fn train_all(
             }
             std::fs::rename(&run, &prev).map_err(io_err(&run))?;
         }
-        // Unless the config names the keys, each policy reads what the catalog gives a
-        // policy of that expert's demos (Kitchen's non-Markovian one: no plan).
-        let obs_keys = cfg.train.obs_keys.clone().or_else(|| {
-            let keys = cfg.task.policy_keys(expert);
-            Some(keys.iter().map(|k| k.name.to_string()).collect())
-        });
-        let tc = TrainJobConfig {
+        let mut tc = TrainJobConfig {
             task: cfg.task,
             dataset: d.path.clone(),
             out: run,
-            obs_keys,
             ..cfg.train.clone()
         };
+        // Unless the config names the keys, each policy reads what the catalog gives a
+        // policy of that expert's demos (Kitchen's non-Markovian one: no plan).
+        tc.obs_keys = Some(tc.obs_keys_for(expert));
         jobs.push((expert.as_str().to_string(), tc));
     }
     train_policies(&jobs, cfg.train_jobs)

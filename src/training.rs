@@ -211,6 +211,15 @@ impl TrainJobConfig {
         Ok(())
     }
 
+    /// `obs_keys` if set, else the default keys of a policy of `expert`'s demos
+    /// ([`TaskName::policy_keys`]), as the quick start and the experiments fill them in.
+    pub fn obs_keys_for(&self, expert: crate::catalog::ExpertName) -> Vec<String> {
+        self.obs_keys.clone().unwrap_or_else(|| {
+            let keys = self.task.policy_keys(expert);
+            keys.iter().map(|k| k.name.to_string()).collect()
+        })
+    }
+
     /// The low-dim keys the policy reads: `obs_keys`, or all of the task's.
     pub fn input_keys(&self) -> Vec<String> {
         match &self.obs_keys {

@@ -81,20 +81,30 @@ impl KitchenExpert {
         self.reader.read(obs)
     }
 
+    /// The current subtask (`None` once the plan is through), its phase in `scene` and the
+    /// phase's command: one evaluation of the subtask's state machine.
+    pub fn decide(&self, scene: &Scene) -> ((Option<Subtask>, KitchenPhase), Command) {
+        match scene.stage {
+            Some(task) => {
+                let (phase, command) = fsm::command(task, scene);
+                ((Some(task), phase), command)
+            }
+            None => ((None, KitchenPhase::Home), Command::Home),
+        }
+    }
+
     /// The current subtask (`None` once the plan is through) and its phase in `scene`.
     pub fn phase(&self, scene: &Scene) -> (Option<Subtask>, KitchenPhase) {
-        match scene.stage {
-            Some(task) => (Some(task), fsm::command(task, scene).0),
-            None => (None, KitchenPhase::Home),
-        }
+        self.decide(scene).0
     }
 
     /// The action for `scene` (pure: no bookkeeping).
     pub fn action(&self, scene: &Scene) -> Vec<f64> {
-        let command = match scene.stage {
-            Some(task) => fsm::command(task, scene).1,
-            None => Command::Home,
-        };
+        self.execute(scene, self.decide(scene).1)
+    }
+
+    /// The action that carries out `command` in `scene`.
+    pub fn execute(&self, scene: &Scene, command: Command) -> Vec<f64> {
         match command {
             Command::Pose { pos, rot, fingers } => {
                 self.controller.cartesian(scene, pos, &rot, fingers)
@@ -135,9 +145,9 @@ impl Expert for KitchenExpert {
         let Ok(scene) = self.reader.read(obs) else {
             return vec![0.0; 9];
         };
-        let now = self.phase(&scene);
+        let (now, command) = self.decide(&scene);
         self.record(now);
-        self.action(&scene)
+        self.execute(&scene, command)
     }
 
     /// Clears the phase record (the expert is deterministic: `seed` is unused).

@@ -50,8 +50,7 @@
 //! ```
 
 use super::control::Fingers;
-use super::fsm::{self, Command, KitchenPhase};
-use super::scene::Scene;
+use super::fsm::{Command, KitchenPhase};
 use super::KitchenExpert;
 use crate::expert::{latent_rng, Expert};
 use crate::pusht::non_markovian::{NonMarkovianConfigError, PauseConfig, StickyConfig};
@@ -262,10 +261,11 @@ impl NonMarkovianKitchenExpert {
         }
     }
 
-    fn command_fingers(task: Option<Subtask>, scene: &Scene) -> Fingers {
-        match task.map(|t| fsm::command(t, scene).1) {
-            Some(Command::Pose { fingers, .. }) => fingers,
-            _ => Fingers::Open,
+    /// The fingers `command` asks for (open for the return home).
+    fn fingers_of(command: &Command) -> Fingers {
+        match command {
+            Command::Pose { fingers, .. } => *fingers,
+            Command::Home => Fingers::Open,
         }
     }
 }
@@ -282,21 +282,21 @@ impl Expert for NonMarkovianKitchenExpert {
             self.mode = KitchenMode::Fallback;
             return vec![0.0; 9];
         };
-        let now = self.base.phase(&scene);
+        let (now, command) = self.base.decide(&scene);
         if self.sticky(now) {
             self.mode = KitchenMode::Sticky;
             return self.base.controller.hold(&scene, self.fingers);
         }
         if self.pausing() {
             self.mode = KitchenMode::Pause;
-            let fingers = Self::command_fingers(now.0, &scene);
+            let fingers = Self::fingers_of(&command);
             return self.base.controller.hold(&scene, fingers);
         }
         self.mode = KitchenMode::Fsm;
         self.base.record(now);
         self.acted = Some(now);
-        self.fingers = Self::command_fingers(now.0, &scene);
-        self.base.action(&scene)
+        self.fingers = Self::fingers_of(&command);
+        self.base.execute(&scene, command)
     }
 
     /// False when the episode re-entered a phase it had left (as the Markovian expert).

@@ -178,6 +178,10 @@ pub struct ObsKey {
     pub field: ObsField,
     /// Values per step.
     pub dim: usize,
+    /// Whether a policy reads it unless told otherwise ([`TaskName::policy_keys`]); the keys
+    /// that are not read by default are stored for ablations (e.g. FurnitureSimOneLeg's
+    /// `robot_pose`, its robot state without the velocities).
+    pub default: bool,
 }
 
 /// Why a name could not be parsed.
@@ -329,11 +333,17 @@ impl TaskName {
     /// medium gear yaw; 11), the env's `proprio` and `privileged` vectors.
     /// FurnitureSimOneLeg: `robot_state` (FurnitureBench's 16-D: end-effector position, rot6d,
     /// linear and angular velocity, gripper width) and `parts_poses` (leg then table-top
-    /// pose; 14). Kitchen: `agent_pos` (the noisy robot joint positions, 9), `object_state`
+    /// pose; 14), and, not read by default, `robot_pose` (`robot_state` without the two
+    /// velocities; 10: the noise-injection experiment's velocity-free input). Kitchen: `agent_pos` (the noisy robot joint positions, 9), `object_state`
     /// (the noisy object joint positions, 21) and `subtask_sequence` (the plan one-hot, 4
     /// slots × 7 subtasks, 28).
     pub fn obs_keys(self) -> Vec<ObsKey> {
-        let key = |name, field, dim| ObsKey { name, field, dim };
+        let key = |name, field, dim| ObsKey {
+            name,
+            field,
+            dim,
+            default: true,
+        };
         match self {
             Self::PushTM | Self::PushTD => vec![
                 key("agent_pos", ObsField::Proprio, 3),
@@ -346,6 +356,14 @@ impl TaskName {
             Self::FurnitureOneLeg => vec![
                 key("robot_state", ObsField::Proprio, 16),
                 key("parts_poses", ObsField::Privileged, 14),
+                ObsKey {
+                    default: false,
+                    ..key(
+                        "robot_pose",
+                        ObsField::ProprioWithout { start: 9, len: 6 },
+                        10,
+                    )
+                },
             ],
             Self::Kitchen => {
                 let slice = |r: std::ops::Range<usize>| ObsField::PrivilegedSlice {
@@ -381,21 +399,28 @@ impl TaskName {
         }
     }
 
-    /// What a low-dim policy of this task reads: the fields of [`TaskName::obs_keys`], in order.
+    /// What a low-dim policy of this task reads by default: the fields of the default keys of
+    /// [`TaskName::obs_keys`], in order.
     pub fn policy_inputs(self) -> PolicyInputs {
         PolicyInputs {
-            low_dim: self.obs_keys().iter().map(|k| k.field).collect(),
+            low_dim: self
+                .obs_keys()
+                .iter()
+                .filter(|k| k.default)
+                .map(|k| k.field)
+                .collect(),
             extra: Vec::new(),
             images: false,
         }
     }
 
-    /// The keys a policy trained on `expert`'s demos reads by default: all of
+    /// The keys a policy trained on `expert`'s demos reads by default: the default keys of
     /// [`TaskName::obs_keys`], except that a Kitchen policy trained on the non-Markovian
     /// expert's demos does not see `subtask_sequence` (the expert follows a plan the policy
     /// cannot observe, as the robot cannot see the plan of the original human data).
     pub fn policy_keys(self, expert: ExpertName) -> Vec<ObsKey> {
         let mut keys = self.obs_keys();
+        keys.retain(|k| k.default);
         if self == Self::Kitchen && expert == ExpertName::NonMarkovian {
             keys.retain(|k| k.name != "subtask_sequence");
         }
@@ -798,10 +823,16 @@ mod tests {
             let mut env = t.make_env().unwrap();
             let obs = env.reset(0).unwrap();
             let keys = t.obs_keys();
+            for k in &keys {
+                assert_eq!(k.field.values(&obs).len(), k.dim, "{t} {}", k.name);
+            }
             let feats = t.policy_inputs().env_obs(&obs).low_dim.unwrap();
             assert_eq!(
                 feats.len(),
-                keys.iter().map(|k| k.dim).sum::<usize>(),
+                keys.iter()
+                    .filter(|k| k.default)
+                    .map(|k| k.dim)
+                    .sum::<usize>(),
                 "{t}"
             );
             assert_eq!(env.spec().action.len(), t.action_dim(), "{t}");
@@ -821,11 +852,31 @@ mod tests {
     }
 
     #[test]
+    fn furniture_robot_pose_is_the_robot_state_without_velocities() {
+        let t = TaskName::FurnitureOneLeg;
+        let obs = t.make_env().unwrap().reset(4).unwrap();
+        let keys = t.obs_keys();
+        let of = |name| keys.iter().find(|k| k.name == name).unwrap();
+        let state = of("robot_state").field.values(&obs);
+        let pose = of("robot_pose").field.values(&obs);
+        assert_eq!([&state[..9], &state[15..]].concat(), pose);
+        assert!(!of("robot_pose").default);
+        assert!(!t
+            .policy_keys(ExpertName::Markovian)
+            .contains(of("robot_pose")));
+    }
+
+    #[test]
     fn only_kitchen_non_markovian_policies_lose_a_key() {
         for t in TASKS {
             for e in EXPERTS {
                 let names: Vec<_> = t.policy_keys(e).iter().map(|k| k.name).collect();
-                let all: Vec<_> = t.obs_keys().iter().map(|k| k.name).collect();
+                let all: Vec<_> = t
+                    .obs_keys()
+                    .iter()
+                    .filter(|k| k.default)
+                    .map(|k| k.name)
+                    .collect();
                 if (t, e) == (TaskName::Kitchen, ExpertName::NonMarkovian) {
                     assert_eq!(names, ["agent_pos", "object_state"]);
                 } else {

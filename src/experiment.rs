@@ -73,6 +73,45 @@ pub struct Grid {
     pub double_encoder: Vec<bool>,
     /// Training seeds, added to `train.train.seed` (default `[0]`).
     pub seeds: Vec<u64>,
+    /// Exploratory noise injection of the demos, one store per setting (default `[]`: no
+    /// such dimension, every store executes [`ExperimentConfig::noise`] as it is). Each
+    /// setting scales the base standard deviation `noise.std` (default 0.01 per action
+    /// dimension) by `scale` (σ_u) and executes a `clean_fraction` (α) of the episodes
+    /// without noise; `scale = 0` is the noise-free baseline.
+    pub noise: Vec<NoiseLevel>,
+}
+
+/// One setting of the noise-injection dimension (the paper's σ_u and α; see [`Grid::noise`]).
+#[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct NoiseLevel {
+    /// σ_u: the factor on the base standard deviation (0 = no noise).
+    pub scale: f64,
+    /// α: the fraction of episodes executed without noise, in [0, 1].
+    pub clean_fraction: f64,
+}
+
+impl NoiseLevel {
+    /// The executed noise of this setting on top of `base` (`None` when `scale` is 0).
+    pub fn execution_noise(&self, base: Option<&ExecutionNoise>) -> Option<ExecutionNoise> {
+        if self.scale == 0.0 {
+            return None;
+        }
+        let std = base
+            .map_or_else(|| ExecutionNoise::default().std, |b| b.std.clone())
+            .iter()
+            .map(|s| s * self.scale)
+            .collect();
+        Some(ExecutionNoise {
+            std,
+            clean_fraction: self.clean_fraction,
+        })
+    }
+
+    /// The setting's part of folder names: `_n<scale>_a<clean_fraction>`.
+    fn suffix(&self) -> String {
+        format!("_n{}_a{}", self.scale, self.clean_fraction)
+    }
 }
 
 impl Default for Grid {
@@ -84,6 +123,7 @@ impl Default for Grid {
             t_o: vec![2],
             double_encoder: vec![false],
             seeds: vec![0],
+            noise: Vec::new(),
         }
     }
 }
@@ -185,7 +225,7 @@ impl Default for ExperimentConfig {
 }
 
 /// One trained policy of the grid.
-#[derive(Debug, Clone, Copy, PartialEq, Eq, Hash, PartialOrd, Ord, Serialize, Deserialize)]
+#[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]
 pub struct Arm {
     /// The task.
     pub task: TaskName,
@@ -199,19 +239,33 @@ pub struct Arm {
     pub double_encoder: bool,
     /// Training seed offset.
     pub seed: u64,
+    /// The demos' noise-injection setting, when the grid has that dimension.
+    #[serde(default)]
+    pub noise: Option<NoiseLevel>,
 }
 
 impl Arm {
-    /// The arm's folder name: `<task>_<expert>_d<demos>_to<T_o>[_de]_s<seed>`.
+    /// The arm's folder name: `<task>_<expert>_d<demos>_to<T_o>[_de][_n<σ_u>_a<α>]_s<seed>`.
     pub fn id(&self) -> String {
         format!(
-            "{}_{}_d{}_to{}{}_s{}",
+            "{}_{}_d{}_to{}{}{}_s{}",
             self.task,
             self.expert,
             self.demos,
             self.t_o,
             if self.double_encoder { "_de" } else { "" },
+            self.noise.map_or(String::new(), |n| n.suffix()),
             self.seed
+        )
+    }
+
+    /// The name of the demo store this arm trains on: `<task>_<expert>[_n<σ_u>_a<α>]`.
+    pub fn store_name(&self) -> String {
+        format!(
+            "{}_{}{}",
+            self.task,
+            self.expert,
+            self.noise.map_or(String::new(), |n| n.suffix())
         )
     }
 
@@ -234,6 +288,9 @@ impl Arm {
         if grid.double_encoder.len() > 1 {
             parts.push(if self.double_encoder { "DE" } else { "no DE" }.into());
         }
+        if let (true, Some(n)) = (grid.noise.len() > 1, self.noise) {
+            parts.push(format!("sigma_u={}, alpha={}", n.scale, n.clean_fraction));
+        }
         if grid.seeds.len() > 1 {
             parts.push(format!("seed {}", self.seed));
         }
@@ -253,24 +310,33 @@ impl Arm {
 }
 
 impl ExperimentConfig {
-    /// Every arm, in the grid's order (task, expert, demos, `T_o`, double encoder, seed).
+    /// Every arm, in the grid's order (task, expert, demos, `T_o`, double encoder, noise,
+    /// seed).
     pub fn arms(&self) -> Vec<Arm> {
         let g = &self.grid;
+        let noises: Vec<Option<NoiseLevel>> = if g.noise.is_empty() {
+            vec![None]
+        } else {
+            g.noise.iter().copied().map(Some).collect()
+        };
         let mut out = Vec::new();
         for &task in &g.tasks {
             for &expert in &g.experts {
                 for &demos in &g.demos {
                     for &t_o in &g.t_o {
                         for &double_encoder in &g.double_encoder {
-                            for &seed in &g.seeds {
-                                out.push(Arm {
-                                    task,
-                                    expert,
-                                    demos,
-                                    t_o,
-                                    double_encoder,
-                                    seed,
-                                });
+                            for &noise in &noises {
+                                for &seed in &g.seeds {
+                                    out.push(Arm {
+                                        task,
+                                        expert,
+                                        demos,
+                                        t_o,
+                                        double_encoder,
+                                        seed,
+                                        noise,
+                                    });
+                                }
                             }
                         }
                     }
@@ -321,6 +387,23 @@ impl ExperimentConfig {
                 return bad(
                     "non_markovian",
                     format!("`{key}` is not a task name (tables are keyed by task)"),
+                );
+            }
+        }
+        if repeated(&g.noise) {
+            return bad("grid.noise", "lists a setting twice".into());
+        }
+        for n in &g.noise {
+            if !(n.scale.is_finite() && n.scale >= 0.0) {
+                return bad(
+                    "grid.noise",
+                    format!("scale {} must be finite and ≥ 0", n.scale),
+                );
+            }
+            if !(0.0..=1.0).contains(&n.clean_fraction) {
+                return bad(
+                    "grid.noise",
+                    format!("clean_fraction {} must be in [0, 1]", n.clean_fraction),
                 );
             }
         }
@@ -523,24 +606,28 @@ pub fn run_experiment(cfg: &ExperimentConfig) -> Result<ExperimentReport, Experi
     let arms = cfg.arms();
     std::fs::create_dir_all(&cfg.out).map_err(io_err(&cfg.out))?;
 
-    // Demos: one store per (task, expert), as large as its largest arm.
-    let mut stores: BTreeMap<(TaskName, ExpertName), usize> = BTreeMap::new();
+    // Demos: one store per (task, expert, noise setting), as large as its largest arm.
+    let mut stores: BTreeMap<String, (Arm, usize)> = BTreeMap::new();
     for a in &arms {
-        let n = stores.entry((a.task, a.expert)).or_default();
+        let n = &mut stores.entry(a.store_name()).or_insert((*a, 0)).1;
         *n = (*n).max(a.demos);
     }
     let mut demos = Vec::new();
     let mut store_of = BTreeMap::new();
     // Stores made in this run: the arms trained on an older one start over.
     let mut fresh = Vec::new();
-    for (&(task, expert), &episodes) in &stores {
+    for (name, &(a, episodes)) in &stores {
+        let (task, expert) = (a.task, a.expert);
         let dc = DemosConfig {
             task,
             expert,
             episodes,
             seed_base: cfg.demo_seed_base,
-            out: cfg.out.join("demos").join(format!("{task}_{expert}.zarr")),
-            noise: cfg.noise.clone(),
+            out: cfg.out.join("demos").join(format!("{name}.zarr")),
+            noise: match a.noise {
+                Some(level) => level.execution_noise(cfg.noise.as_ref()),
+                None => cfg.noise.clone(),
+            },
             non_markovian: cfg.injections(task),
             ..DemosConfig::default()
         };
@@ -550,14 +637,14 @@ pub fn run_experiment(cfg: &ExperimentConfig) -> Result<ExperimentReport, Experi
             source,
         })?;
         eprintln!(
-            "[{}] demos {task} {expert}: {} episodes{}",
+            "[{}] demos {name}: {} episodes{}",
             cfg.name,
             r.episodes,
             if r.reused { ", reused" } else { "" }
         );
-        store_of.insert((task, expert), r.path.clone());
+        store_of.insert(name.clone(), r.path.clone());
         if !r.reused {
-            fresh.push((task, expert));
+            fresh.push(name.clone());
         }
         demos.push(r);
     }
@@ -569,7 +656,7 @@ pub fn run_experiment(cfg: &ExperimentConfig) -> Result<ExperimentReport, Experi
         let id = a.id();
         let run = cfg.out.join("runs").join(&id);
         let done = run.join("train.json");
-        if !fresh.contains(&(a.task, a.expert)) {
+        if !fresh.contains(&a.store_name()) {
             if let Ok(text) = std::fs::read(&done) {
                 if let Ok(r) = serde_json::from_slice::<TrainJobReport>(&text) {
                     reports.insert(id, r);
@@ -594,7 +681,7 @@ pub fn run_experiment(cfg: &ExperimentConfig) -> Result<ExperimentReport, Experi
         train.seed = train.seed.wrapping_add(a.seed);
         let mut tc = TrainJobConfig {
             task: a.task,
-            dataset: store_of[&(a.task, a.expert)].clone(),
+            dataset: store_of[&a.store_name()].clone(),
             out: run,
             t_o: a.t_o,
             max_train_episodes: Some(a.demos),
@@ -1066,5 +1153,49 @@ mod tests {
             .insert("pusht".into(), Injections::default());
         let e = bad.validate().unwrap_err();
         assert!(e.to_string().contains("pusht"), "{e}");
+    }
+
+    #[test]
+    fn noise_settings_are_arms_with_their_own_stores_and_scaled_noise() {
+        let mut cfg = ExperimentConfig::default();
+        cfg.grid.experts = vec![ExpertName::NonMarkovian];
+        cfg.grid.t_o = vec![1];
+        cfg.grid.noise = vec![
+            NoiseLevel {
+                scale: 0.0,
+                clean_fraction: 1.0,
+            },
+            NoiseLevel {
+                scale: 0.25,
+                clean_fraction: 0.8,
+            },
+        ];
+        cfg.validate().unwrap();
+        let arms = cfg.arms();
+        assert_eq!(arms.len(), 2);
+        assert_eq!(arms[1].id(), "pusht-m_non_markovian_d300_to1_n0.25_a0.8_s0");
+        assert_eq!(arms[1].store_name(), "pusht-m_non_markovian_n0.25_a0.8");
+        assert_ne!(arms[0].store_name(), arms[1].store_name());
+        assert_eq!(arms[1].label(&cfg.grid), "sigma_u=0.25, alpha=0.8");
+        // No noise dimension: the folder names of before.
+        let plain = ExperimentConfig::default().arms();
+        assert_eq!(plain[0].store_name(), "pusht-m_markovian");
+        // σ_u scales the base standard deviation; 0 is no noise at all.
+        assert_eq!(cfg.grid.noise[0].execution_noise(None), None);
+        let base = ExecutionNoise {
+            std: vec![0.02, 0.04],
+            clean_fraction: 0.0,
+        };
+        let n = cfg.grid.noise[1].execution_noise(Some(&base)).unwrap();
+        assert_eq!((n.std, n.clean_fraction), (vec![0.005, 0.01], 0.8));
+        let d = cfg.grid.noise[1].execution_noise(None).unwrap();
+        assert_eq!(d.std, vec![0.0025]);
+        // Bad settings are named.
+        cfg.grid.noise[1].clean_fraction = 1.5;
+        let e = cfg.validate().unwrap_err();
+        assert!(e.to_string().contains("clean_fraction 1.5"), "{e}");
+        cfg.grid.noise[1] = cfg.grid.noise[0];
+        let e = cfg.validate().unwrap_err();
+        assert!(e.to_string().contains("grid.noise"), "{e}");
     }
 }

@@ -1,6 +1,6 @@
 //! `olx train`: a Diffusion Policy trained on a demo store of a task.
 //!
-//! The store's low-dim keys (those of [`TaskName::obs_keys`], or `obs_keys`) feed the policy; the network's
+//! The store's low-dim keys (the default ones of [`TaskName::obs_keys`], or `obs_keys`) feed the policy; the network's
 //! input and output widths come from the store, everything else from [`TrainJobConfig`]
 //! (defaults: the laptop FiLM U-Net `[64, 128, 256]`, `T_o = 2`, `T_p = 15`, the laptop
 //! training preset). Checkpoints go to `<out>/checkpoints/` (`latest` and the top k by
@@ -84,7 +84,7 @@ pub struct TrainJobConfig {
     /// Seed of the train/validation split (default 42).
     pub split_seed: u64,
     /// The low-dim keys the policy reads, in order, each one of the task's
-    /// ([`TaskName::obs_keys`]); default `None`: all of them. The checkpoints record the keys,
+    /// ([`TaskName::obs_keys`]); default `None`: the default ones. The checkpoints record the keys,
     /// so evaluation feeds the policy the same ones. E.g. `["agent_pos", "object_state"]` for
     /// a Kitchen policy that does not see the plan ([`TaskName::policy_keys`]).
     pub obs_keys: Option<Vec<String>>,
@@ -220,7 +220,7 @@ impl TrainJobConfig {
         })
     }
 
-    /// The low-dim keys the policy reads: `obs_keys`, or all of the task's.
+    /// The low-dim keys the policy reads: `obs_keys`, or the task's default keys.
     pub fn input_keys(&self) -> Vec<String> {
         match &self.obs_keys {
             Some(keys) => keys.clone(),
@@ -228,6 +228,7 @@ impl TrainJobConfig {
                 .task
                 .obs_keys()
                 .iter()
+                .filter(|k| k.default)
                 .map(|k| k.name.to_string())
                 .collect(),
         }

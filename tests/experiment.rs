@@ -3,7 +3,7 @@
 
 use olx::catalog::{ExpertName, TaskName};
 use olx::eval::SweepConfig;
-use olx::experiment::{run_experiment, Expectation, ExperimentConfig, Grid, Shape};
+use olx::experiment::{run_experiment, Expectation, ExperimentConfig, Grid, NoiseLevel, Shape};
 use std::path::Path;
 
 fn toy(out: &Path) -> ExperimentConfig {
@@ -108,4 +108,39 @@ fn a_bad_grid_is_named_before_anything_is_written() {
     let e = run_experiment(&cfg).unwrap_err();
     assert!(e.to_string().contains("grid.demos"), "{e}");
     assert!(!dir.path().join("never").exists());
+}
+
+#[test]
+fn each_noise_setting_gets_its_own_store_executed_with_its_noise() {
+    let dir = tempfile::tempdir().unwrap();
+    let mut cfg = toy(dir.path());
+    cfg.grid.demos = vec![2];
+    cfg.grid.t_o = vec![1];
+    cfg.grid.noise = vec![
+        NoiseLevel {
+            scale: 0.0,
+            clean_fraction: 1.0,
+        },
+        NoiseLevel {
+            scale: 1.0,
+            clean_fraction: 0.0,
+        },
+    ];
+    cfg.sweep.t_exec = vec![2];
+    let r = run_experiment(&cfg).unwrap();
+    assert_eq!((r.demos.len(), r.trained.len(), r.swept.len()), (2, 2, 2));
+    let store = |name: &str| {
+        olx::core::dataset::EpisodeStore::open(dir.path().join("demos").join(name)).unwrap()
+    };
+    let clean = store("pusht-m_markovian_n0_a1.zarr");
+    let noisy = store("pusht-m_markovian_n1_a0.zarr");
+    let noise_of =
+        |s: &olx::core::dataset::EpisodeStore| s.metas()[0].extra["execution_noise"].clone();
+    assert_eq!(noise_of(&clean), serde_json::Value::Null);
+    assert_eq!(noise_of(&noisy)["std"], serde_json::json!([0.01]));
+    assert_eq!(r.arms[1].label, "sigma_u=1, alpha=0");
+    assert!(dir
+        .path()
+        .join("runs/pusht-m_markovian_d2_to1_n1_a0_s0/train.json")
+        .is_file());
 }

@@ -300,6 +300,14 @@ pub enum ObsField {
     /// `(x, y, cos yaw, sin yaw)`: a network input without the ±π wrap of the raw angle (e.g.
     /// the Push-T block). A trailing partial triple is dropped.
     PrivilegedPlanar,
+    /// [`Observation::proprio`] without its `len` values from `start` (e.g. FurnitureSimOneLeg's
+    /// robot state without the velocities); a range past the vector's end removes less.
+    ProprioWithout {
+        /// First index removed.
+        start: usize,
+        /// Number of values removed.
+        len: usize,
+    },
     /// `len` values of [`Observation::privileged`] from `start` (e.g. Kitchen's noisy object
     /// state or its plan one-hot); the part of the range past the vector's end is dropped.
     PrivilegedSlice {
@@ -320,6 +328,11 @@ impl ObsField {
                 for p in obs.privileged.chunks_exact(3) {
                     out.extend_from_slice(&[p[0], p[1], p[2].cos(), p[2].sin()]);
                 }
+            }
+            Self::ProprioWithout { start, len } => {
+                let n = obs.proprio.len();
+                out.extend_from_slice(&obs.proprio[..start.min(n)]);
+                out.extend_from_slice(&obs.proprio[(start + len).min(n)..]);
             }
             Self::PrivilegedSlice { start, len } => {
                 let n = obs.privileged.len();

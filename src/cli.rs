@@ -1,5 +1,5 @@
-//! The `olx` command-line tool: `demos`, `train`, `sweep`, `eval`, `plot`, `quickstart` and
-//! `experiment`.
+//! The `olx` command-line tool: `demos`, `train`, `sweep`, `eval`, `plot`, `quickstart`,
+//! `experiment` and `dagger`.
 //!
 //! Every job command reads a TOML config whose fields all have defaults, in three layers:
 //! the built-in defaults, then the file given with `--config`, then each `--set key=value`
@@ -17,6 +17,7 @@
 //! olx quickstart
 //! ```
 
+use crate::dagger::{run_dagger, DaggerConfig};
 use crate::demos::{generate_demos, DemosConfig};
 use crate::eval::{PolicyEntry, SweepConfig};
 use crate::evaluate::{
@@ -121,6 +122,14 @@ pub enum Command {
     /// max_checkpoints, [sweep] (as `olx sweep`'s), [[expect]] (task, expert, t_o,
     /// double_encoder, shape = "decreasing" | "inverted_u" | "increasing" | "flat").
     Experiment(ConfigArgs),
+    /// Run HG-DAgger by rule on the arms of a base experiment: per arm and T_exec, rounds of
+    /// failures, gating steps, expert corrections and fine-tuning; a rerun skips finished
+    /// rounds.
+    ///
+    /// Keys: name, out, base (an experiment config file), t_exec, rounds, failures,
+    /// max_rollouts, corrections, tries, [gate] (threshold, persist, back_off),
+    /// finetune_steps, rollout_seed_base.
+    Dagger(ConfigArgs),
 }
 
 /// Arguments of `olx eval`.
@@ -415,6 +424,23 @@ pub fn run(cli: Cli) -> Result<(), Box<dyn std::error::Error>> {
                 r.total_s / 60.0,
                 r.trained.len(),
                 r.swept.len(),
+                cfg.out.display()
+            );
+        }
+        Command::Dagger(a) => {
+            let Some(cfg) = job_config::<DaggerConfig>(&a)? else {
+                return Ok(());
+            };
+            let r = run_dagger(&cfg)?;
+            print!(
+                "{}",
+                std::fs::read_to_string(cfg.out.join("RESULTS.md")).unwrap_or_default()
+            );
+            println!(
+                "{} done in {:.1} min ({} rounds run now); results in {}",
+                cfg.name,
+                r.total_s / 60.0,
+                r.ran.len(),
                 cfg.out.display()
             );
         }

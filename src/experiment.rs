@@ -413,7 +413,7 @@ impl ExperimentConfig {
         Ok(())
     }
 
-    fn injections(&self, task: TaskName) -> Injections {
+    pub(crate) fn injections(&self, task: TaskName) -> Injections {
         self.non_markovian
             .get(task.as_str())
             .cloned()
@@ -440,7 +440,8 @@ pub struct ArmResult {
     pub expected: Option<Shape>,
 }
 
-/// What [`run_experiment`] did and found (also written as `experiment.json`).
+/// What [`run_experiment`] did and found (also written as `experiment.json`, unless the run
+/// only reused finished stages: then the file keeps the record of the run that did the work).
 #[derive(Debug, Clone, Serialize, Deserialize)]
 pub struct ExperimentReport {
     /// The config run.
@@ -765,7 +766,18 @@ pub fn run_experiment(cfg: &ExperimentConfig) -> Result<ExperimentReport, Experi
         files,
         total_s: started.elapsed().as_secs_f64(),
     };
-    write_json(&cfg.out.join("experiment.json"), &report)?;
+    // A run that only reused finished stages leaves the record of the run that did the work.
+    let record = cfg.out.join("experiment.json");
+    let unchanged = report.trained.is_empty()
+        && report.swept.is_empty()
+        && report.demos.iter().all(|d| d.reused)
+        && std::fs::read(&record)
+            .ok()
+            .and_then(|t| serde_json::from_slice::<ExperimentReport>(&t).ok())
+            .is_some_and(|old| old.config == report.config && old.arms == report.arms);
+    if !unchanged {
+        write_json(&record, &report)?;
+    }
     Ok(report)
 }
 
@@ -1013,15 +1025,13 @@ pub fn preset_dir(experiment: &str) -> PathBuf {
         .join(experiment)
 }
 
-/// The `main` of an experiment example: `[PRESET] [--set KEY=VALUE ...]` from `args` (the
-/// program's arguments without its name). Loads `PRESET.toml` (default `laptop`) from
-/// [`preset_dir`]`(experiment)`, applies the overrides, runs it ([`run_experiment`]) and prints
-/// `RESULTS.md`. Errors name a missing preset (listing those there), a bad override or
-/// config, or the stage that failed.
-pub fn run_preset(
+/// Parses an experiment example's `[PRESET] [--set KEY=VALUE ...]` (`args` without the
+/// program's name): the preset's file in [`preset_dir`]`(experiment)` (default `laptop`) and
+/// the overrides. Errors name a missing preset, listing those there.
+pub fn preset_args(
     experiment: &str,
     args: impl IntoIterator<Item = String>,
-) -> Result<ExperimentReport, Box<dyn std::error::Error>> {
+) -> Result<(PathBuf, Vec<String>), Box<dyn std::error::Error>> {
     let mut preset = "laptop".to_string();
     let mut sets = Vec::new();
     let mut it = args.into_iter();
@@ -1048,6 +1058,19 @@ pub fn run_preset(
         known.sort();
         return Err(format!("{experiment} has no preset `{preset}` (presets: {known:?})").into());
     }
+    Ok((path, sets))
+}
+
+/// The `main` of an experiment example: `[PRESET] [--set KEY=VALUE ...]` from `args` (the
+/// program's arguments without its name). Loads `PRESET.toml` (default `laptop`) from
+/// [`preset_dir`]`(experiment)`, applies the overrides, runs it ([`run_experiment`]) and prints
+/// `RESULTS.md`. Errors name a missing preset (listing those there), a bad override or
+/// config, or the stage that failed.
+pub fn run_preset(
+    experiment: &str,
+    args: impl IntoIterator<Item = String>,
+) -> Result<ExperimentReport, Box<dyn std::error::Error>> {
+    let (path, sets) = preset_args(experiment, args)?;
     let cfg: ExperimentConfig = crate::cli::resolve_config(Some(&path), &sets)?;
     let report = run_experiment(&cfg)?;
     print!("{}", results_markdown(&cfg, &report.arms));

@@ -16,6 +16,7 @@ pub use olx_tasks as tasks;
 
 pub mod catalog;
 pub mod cli;
+pub mod dagger;
 pub mod demos;
 pub mod eval;
 pub mod evaluate;

@@ -88,6 +88,11 @@ pub struct TrainJobConfig {
     /// so evaluation feeds the policy the same ones. E.g. `["agent_pos", "object_state"]` for
     /// a Kitchen policy that does not see the plan ([`TaskName::policy_keys`]).
     pub obs_keys: Option<Vec<String>>,
+    /// Fine-tune from this checkpoint (default `None`: fresh weights): the run starts from its
+    /// raw and EMA weights, network and normalizer (`net` is then unused) with a fresh
+    /// optimizer and schedule (`olx_policy::train::Trainer::warm_start`); the store must hold
+    /// the checkpoint's keys.
+    pub init_from: Option<PathBuf>,
     /// The network.
     pub net: NetSettings,
     /// The training loop (default the laptop preset, [`TrainConfig::laptop`]).
@@ -107,6 +112,7 @@ impl Default for TrainJobConfig {
             val_ratio: 0.05,
             split_seed: 42,
             obs_keys: None,
+            init_from: None,
             net: NetSettings::default(),
             train: TrainConfig::laptop(),
         }
@@ -299,7 +305,10 @@ fn train(
         }
         tc.num_epochs = (steps as usize).div_ceil(per_epoch).max(1);
     }
-    let mut trainer = Trainer::new(net, tc, &train, &cfg.out, Device::Cpu)?;
+    let mut trainer = match &cfg.init_from {
+        Some(ckpt) => Trainer::<NetConfig>::warm_start(ckpt, tc, &train, &cfg.out, Device::Cpu)?,
+        None => Trainer::new(net, tc, &train, &cfg.out, Device::Cpu)?,
+    };
     if let Some(bar) = bar {
         trainer.set_progress_bar(bar);
     }

@@ -1,5 +1,6 @@
 //! The `olx` binary: help, resolved configs, and errors that name the bad input.
 
+use std::path::Path;
 use std::process::Command;
 
 fn olx(args: &[&str]) -> (bool, String, String) {
@@ -102,17 +103,30 @@ fn shipped_presets_are_valid_configs() {
     // The experiment presets, one folder per experiment.
     let mut experiments = 0;
     for entry in std::fs::read_dir(dir.join("experiments")).unwrap() {
-        for file in std::fs::read_dir(entry.unwrap().path()).unwrap() {
+        let folder = entry.unwrap().path();
+        // HG-DAgger presets are `olx dagger` configs on top of an experiment config.
+        let dagger = folder.ends_with("hg_dagger");
+        for file in std::fs::read_dir(&folder).unwrap() {
             let path = file.unwrap().path();
+            let command = if dagger { "dagger" } else { "experiment" };
             let (ok, out, err) = olx(&[
-                "experiment",
+                command,
                 "--print-config",
                 "--config",
                 path.to_str().unwrap(),
             ]);
             assert!(ok, "{}: {err}", path.display());
             let cfg: toml::Table = toml::from_str(&out).unwrap();
-            assert!(cfg["grid"]["tasks"].is_array(), "{}", path.display());
+            if dagger {
+                let base = cfg["base"].as_str().unwrap();
+                assert!(
+                    Path::new(env!("CARGO_MANIFEST_DIR")).join(base).is_file(),
+                    "{}: base {base}",
+                    path.display()
+                );
+            } else {
+                assert!(cfg["grid"]["tasks"].is_array(), "{}", path.display());
+            }
             experiments += 1;
         }
     }

@@ -82,6 +82,11 @@ fn a_grid_runs_once_and_resumes_only_what_is_missing() {
         "{again:?}"
     );
     assert_eq!(again.arms, r.arms);
+    // …and leaves the record of the run that did the work.
+    let record: serde_json::Value =
+        serde_json::from_slice(&std::fs::read(dir.path().join("experiment.json")).unwrap())
+            .unwrap();
+    assert_eq!(record["trained"].as_array().unwrap().len(), 2);
 
     // A lost point is swept again, and only it; so is every point of a changed sweep.
     let lost = dir.path().join("points/pusht-m_markovian_d3_to2_s0/texec4");

@@ -263,3 +263,51 @@ fn broken_checkpoints_give_typed_errors() {
         "{e}"
     );
 }
+
+#[test]
+fn a_warm_start_begins_at_the_checkpoint_weights_and_trains_on_new_data() {
+    let dir = tempfile::tempdir().unwrap();
+    let base = trained(&dir.path().join("base"), 4);
+    let latest = base.checkpoint_root().join(checkpoint::LATEST);
+    // Fine-tuning data: another dataset (a DAgger round's aggregate).
+    let more = source(7);
+    let warm = Trainer::<MlpDenoiserConfig>::warm_start(
+        &latest,
+        cfg(2),
+        &more,
+        dir.path().join("warm"),
+        Device::Cpu,
+    )
+    .unwrap();
+    // It starts exactly where the checkpoint stopped, with the checkpoint's normalizer and a
+    // fresh epoch count…
+    assert_eq!(
+        bits(&warm.raw_weights().unwrap()),
+        bits(&base.raw_weights().unwrap())
+    );
+    assert_eq!(
+        bits(&warm.ema_weights().unwrap()),
+        bits(&base.ema_weights().unwrap())
+    );
+    assert_eq!(warm.normalization(), base.normalization());
+    assert_eq!((warm.epochs_done(), warm.global_step()), (0, 0));
+    // …and training moves it.
+    let mut warm = warm;
+    warm.train(&more, None, None).unwrap();
+    assert_eq!(warm.epochs_done(), 2);
+    assert_ne!(
+        bits(&warm.raw_weights().unwrap()),
+        bits(&base.raw_weights().unwrap())
+    );
+    // A checkpoint that is not there is named.
+    let e = Trainer::<MlpDenoiserConfig>::warm_start(
+        dir.path().join("nowhere"),
+        cfg(2),
+        &more,
+        dir.path().join("w2"),
+        Device::Cpu,
+    )
+    .err()
+    .unwrap();
+    assert!(e.to_string().contains("nowhere"), "{e}");
+}

@@ -37,6 +37,6 @@ pub use error::EvalError;
 pub use policy::{
     Chunk, ChunkPolicy, DiffusionAdapter, ExpertPolicy, HistoryPolicy, ObsField, PolicyInputs,
 };
-pub use record::RecordingEnv;
+pub use record::{ActionLogEnv, RecordingEnv};
 pub use rollout::{rollout, EpisodeOutcome, RolloutConfig, RolloutOutput, RolloutStats};
 pub use sweep::{sweep, sweep_seeds, PolicyEntry, SweepConfig, SweepSummary};

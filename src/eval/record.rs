@@ -76,3 +76,73 @@ impl<E: Env> Env for RecordingEnv<E> {
         Ok(obs)
     }
 }
+
+/// An [`Env`] wrapper that keeps the actions of every episode it runs, by reset seed, so an
+/// episode run by [`super::rollout`] can be replayed step for step from `reset(seed)` (the
+/// simulation is deterministic) — e.g. to find where a failed rollout went wrong (DAgger).
+/// A restore ends the current episode's log.
+#[derive(Debug)]
+pub struct ActionLogEnv<E> {
+    inner: E,
+    episodes: Vec<(u64, Vec<Vec<f64>>)>,
+    logging: bool,
+}
+
+impl<E: Env> ActionLogEnv<E> {
+    /// Wraps `inner`.
+    pub fn new(inner: E) -> Self {
+        Self {
+            inner,
+            episodes: Vec::new(),
+            logging: false,
+        }
+    }
+
+    /// Takes the logs of the episodes begun since the last call: `(reset seed, actions
+    /// stepped)`, in the order they began.
+    pub fn take_episodes(&mut self) -> Vec<(u64, Vec<Vec<f64>>)> {
+        self.logging = false;
+        std::mem::take(&mut self.episodes)
+    }
+
+    /// The wrapped env.
+    pub fn inner(&self) -> &E {
+        &self.inner
+    }
+}
+
+impl<E: Env> Env for ActionLogEnv<E> {
+    fn spec(&self) -> &EnvSpec {
+        self.inner.spec()
+    }
+
+    fn reset(&mut self, seed: u64) -> Result<Observation, EnvError> {
+        let obs = self.inner.reset(seed)?;
+        self.episodes.push((seed, Vec::new()));
+        self.logging = true;
+        Ok(obs)
+    }
+
+    fn step(&mut self, action: &[f64]) -> Result<Step, EnvError> {
+        let step = self.inner.step(action)?;
+        if self.logging {
+            if let Some((_, actions)) = self.episodes.last_mut() {
+                actions.push(action.to_vec());
+            }
+        }
+        Ok(step)
+    }
+
+    fn observation(&self) -> Result<Observation, EnvError> {
+        self.inner.observation()
+    }
+
+    fn snapshot(&self) -> Result<EnvState, EnvError> {
+        self.inner.snapshot()
+    }
+
+    fn restore(&mut self, state: &EnvState) -> Result<Observation, EnvError> {
+        self.logging = false;
+        self.inner.restore(state)
+    }
+}

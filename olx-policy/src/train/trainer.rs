@@ -263,9 +263,64 @@ impl<C: ModelConfig> Trainer<C> {
             out_dir.as_ref(),
             device,
         )?;
-        let weights = checkpoint::read_tensors(dir, checkpoint::MODEL_FILE, &t.device)?;
+        t.load_weights(dir, meta.ema_updates)?;
+        let opt_t = checkpoint::read_tensors(dir, checkpoint::OPTIMIZER_FILE, &t.device)?;
+        let opath = dir.join(checkpoint::OPTIMIZER_FILE);
+        t.opt.load_state(meta.global_step, |k, dims| {
+            checkpoint::take_checked(&opt_t, &opath, k, dims)
+        })?;
+        t.rng = meta.rng;
+        t.epochs_done = meta.epochs_done;
+        t.history = meta.history;
+        t.top_k = meta.top_k;
+        Ok(t)
+    }
+
+    /// A new run that starts from the weights of checkpoint `dir` (fine-tuning, e.g. a DAgger
+    /// round): the raw and EMA weights, the model config and the normalizer come from the
+    /// checkpoint, everything else from `cfg` (a fresh optimizer, schedule and epoch count;
+    /// the EMA continues its decay from the checkpoint's update count). `train` may be another
+    /// dataset than the checkpoint's (its hash is recorded), but it must feed the same keys.
+    /// Errors on an invalid `cfg`, a missing/corrupt file or tensor, or
+    /// [`PolicyError::ShapeMismatch`] when `train`'s keys are not the checkpoint's.
+    pub fn warm_start(
+        dir: impl AsRef<Path>,
+        cfg: TrainConfig,
+        train: &dyn BatchSource,
+        out_dir: impl AsRef<Path>,
+        device: Device,
+    ) -> Result<Self> {
+        cfg.validate()?;
+        let dir = dir.as_ref();
+        let meta: CheckpointMeta<C> = checkpoint::read_meta(dir)?;
+        let keys = train.source_keys();
+        if let (Some(want), Some(got)) = (&meta.inputs, &keys) {
+            if want != got {
+                return Err(PolicyError::ShapeMismatch {
+                    what: format!("training data of the warm start from {}", dir.display()),
+                    expected: format!("the checkpoint's keys {want:?}"),
+                    found: format!("{got:?}"),
+                });
+            }
+        }
+        let mut t = Self::build(
+            meta.model.clone(),
+            cfg,
+            meta.normalization.clone(),
+            train.dataset_hash(),
+            keys.or(meta.inputs.clone()),
+            out_dir.as_ref(),
+            device,
+        )?;
+        t.load_weights(dir, meta.ema_updates)?;
+        Ok(t)
+    }
+
+    /// Loads the raw (and, with EMA on, the EMA) weights of checkpoint `dir`.
+    fn load_weights(&mut self, dir: &Path, ema_updates: u64) -> Result<()> {
+        let weights = checkpoint::read_tensors(dir, checkpoint::MODEL_FILE, &self.device)?;
         let wpath = dir.join(checkpoint::MODEL_FILE);
-        let params = t.opt.params().to_vec();
+        let params = self.opt.params().to_vec();
         for (n, v) in &params {
             let x = checkpoint::take_checked(
                 &weights,
@@ -275,7 +330,7 @@ impl<C: ModelConfig> Trainer<C> {
             )?;
             v.set(&x)?;
         }
-        if let Some(ema) = &mut t.ema {
+        if let Some(ema) = &mut self.ema {
             let mut ws = Vec::with_capacity(params.len());
             for (n, v) in &params {
                 ws.push((
@@ -288,18 +343,9 @@ impl<C: ModelConfig> Trainer<C> {
                     )?,
                 ));
             }
-            ema.restore(ws, meta.ema_updates);
+            ema.restore(ws, ema_updates);
         }
-        let opt_t = checkpoint::read_tensors(dir, checkpoint::OPTIMIZER_FILE, &t.device)?;
-        let opath = dir.join(checkpoint::OPTIMIZER_FILE);
-        t.opt.load_state(meta.global_step, |k, dims| {
-            checkpoint::take_checked(&opt_t, &opath, k, dims)
-        })?;
-        t.rng = meta.rng;
-        t.epochs_done = meta.epochs_done;
-        t.history = meta.history;
-        t.top_k = meta.top_k;
-        Ok(t)
+        Ok(())
     }
 
     /// The network being trained (raw weights).

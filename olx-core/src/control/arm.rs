@@ -51,7 +51,8 @@ pub const PANDA_ACTUATORS: [&str; 7] = [
 pub const PANDA_TCP: &str = "tcp";
 
 /// An arm of `N` single-dof joints driven by `N` torque motors (gear 1: ctrl = joint torque),
-/// with an end-effector site.
+/// with an end-effector site. Position servos work too (e.g. the ARX-5's): then `ctrl` is a
+/// joint target and [`ArmLimits::tau_min`]/[`ArmLimits::tau_max`] hold the servos' ctrlrange.
 #[derive(Debug, Clone)]
 pub struct Arm<const N: usize> {
     model: Arc<Model>,
@@ -213,7 +214,8 @@ impl<const N: usize> Arm<N> {
         })
     }
 
-    /// Writes joint torques (N·m) into the arm's motors' `ctrl`. Errors with
+    /// Writes joint torques (N·m) into the arm's motors' `ctrl` (for position servos: joint
+    /// targets). Errors with
     /// [`ControlError::NonFinite`] for NaN/Inf torques and [`ControlError::Mujoco`] for data of
     /// another model.
     pub fn apply(&self, data: &mut Data, tau: &[f64; N]) -> Result<()> {

@@ -85,7 +85,7 @@ pub enum ControlError {
 pub type Result<T> = std::result::Result<T, ControlError>;
 
 /// Errors with [`ControlError::NonFinite`] at the first NaN/Inf of `values`.
-pub(crate) fn check_finite(what: &str, values: &[f64]) -> Result<()> {
+pub fn check_finite(what: &str, values: &[f64]) -> Result<()> {
     match values.iter().position(|v| !v.is_finite()) {
         None => Ok(()),
         Some(index) => Err(ControlError::NonFinite {

@@ -7,6 +7,8 @@
 //!   joint-limit constraints, with the closed form as the fast path.
 //! - [`ik`]: differential IK ([`DiffIk`]): joint velocities tracking a twist within speed and
 //!   position limits.
+//! - [`interp`]: linear interpolation between consecutive end-effector targets
+//!   ([`PoseInterpolator`]; the 125 Hz stage of the ARX-5 stack).
 //! - [`gripper`]: finger-width PID with binary open/close modes ([`Gripper`], [`GripperPid`]).
 //! - [`pose`]: poses and the pose error both task-space controllers use.
 //!
@@ -51,6 +53,7 @@ pub mod arm;
 pub mod error;
 pub mod gripper;
 pub mod ik;
+pub mod interp;
 pub mod log;
 pub mod osc;
 pub mod pose;
@@ -60,6 +63,7 @@ pub use arm::{Arm, ArmLimits, ArmState, PANDA_QD_MAX};
 pub use error::{ControlError, Result};
 pub use gripper::{Gripper, GripperCommand, GripperConfig, GripperPid};
 pub use ik::{DiffIk, IkCommand, IkConfig, VelocityBounds};
+pub use interp::PoseInterpolator;
 pub use log::ControlLog;
 pub use osc::{AccelBounds, Osc, OscCommand, OscConfig, OscPath, OscTarget};
 pub use pose::{pose_error, Pose};

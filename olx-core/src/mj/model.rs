@@ -422,6 +422,14 @@ impl Model {
         Ok(limited.then(|| self.row::<2>(self.raw().actuator_ctrlrange, self.nu(), a)))
     }
 
+    /// Bias parameters of an actuator (`biasprm`, 10 values; for a position servo written as
+    /// `biastype="affine" biasprm="0 -kp -kv"`, `-kv` is the third). Errors with
+    /// [`Error::ForeignId`] for an id of another model.
+    pub fn actuator_biasprm(&self, actuator: ActuatorId) -> Result<[f64; 10]> {
+        let a = self.check(actuator)?;
+        Ok(self.row::<10>(self.raw().actuator_biasprm, self.nu(), a))
+    }
+
     /// Mass of a body (kg). Errors with [`Error::ForeignId`] for an id of another model.
     pub fn body_mass(&self, body: BodyId) -> Result<f64> {
         let b = self.check(body)?;

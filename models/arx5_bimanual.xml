@@ -18,8 +18,9 @@
   arm joint and one on joint7 for the gripper, force = kp (ctrl - q) - kv qdot (the Menagerie's kp,
   kv: joints 1-3 80/5, joint 4 40/5, joints 5-6 10/1.5, gripper 40/5), ctrl = the joint target,
   ctrlrange = the joint range, forcerange = the Menagerie's (+-100 N.m arm, +-10 N fingers). The
-  implicit integrator integrates the kv term implicitly, so the light wrist links are stable at a
-  2 ms step. Gravity is compensated outside the model (olx_tasks::arx5 adds the bias forces of the
+  Euler integrator treats the kv terms explicitly; with these gains
+  and the armature the wrist links are stable at a 2 ms step (tested), and Euler steps the pill
+  scene (24 free bodies) 3.5x faster than the implicit integrator. Gravity is compensated outside the model (olx_tasks::arx5 adds the bias forces of the
   arm dofs to qfrc_applied every step, as the ARX SDK's gravity compensation does).
 
   Collision filtering: robot geoms have contype="0" conaffinity="1" (they touch the table and
@@ -28,7 +29,7 @@
 -->
 <mujoco model="arx5_bimanual">
   <compiler angle="radian" autolimits="true"/>
-  <option timestep="0.002" integrator="implicit" cone="elliptic" impratio="10"/>
+  <option timestep="0.002" integrator="Euler" cone="elliptic" impratio="10"/>
   <size nconmax="400" njmax="1200"/>
   <visual>
     <global offwidth="640" offheight="480"/>

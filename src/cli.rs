@@ -117,10 +117,11 @@ pub enum Command {
     /// Run an experiment grid: demos, one policy per arm, a sweep per arm and T_exec, the
     /// tables, plots and RESULTS.md; a rerun reuses every finished stage.
     ///
-    /// Keys: name, out, [grid] (tasks, experts, demos, t_o, double_encoder, seeds),
-    /// demo_seed_base, [noise], [non_markovian.<task>], [train] (as `olx train`), train_jobs,
-    /// max_checkpoints, [sweep] (as `olx sweep`'s), [[expect]] (task, expert, t_o,
-    /// double_encoder, shape = "decreasing" | "inverted_u" | "increasing" | "flat").
+    /// Keys: name, out, [grid] (tasks, experts, demos, t_o, double_encoder, seeds, noise =
+    /// [{scale, clean_fraction}, ...]), demo_seed_base, [noise], [non_markovian.<task>],
+    /// [train] (as `olx train`), train_jobs, max_checkpoints, [sweep] (as `olx sweep`'s),
+    /// [[expect]] (task, expert, demos, t_o, double_encoder, shape = "decreasing" |
+    /// "inverted_u" | "increasing" | "flat").
     Experiment(ConfigArgs),
     /// Run HG-DAgger by rule on the arms of a base experiment: per arm and T_exec, rounds of
     /// failures, gating steps, expert corrections and fine-tuning; a rerun skips finished

@@ -165,6 +165,8 @@ pub struct Expectation {
     pub task: Option<TaskName>,
     /// Only this expert.
     pub expert: Option<ExpertName>,
+    /// Only this many training demos.
+    pub demos: Option<usize>,
     /// Only this `T_o`.
     pub t_o: Option<usize>,
     /// Only with (or without) the double encoder.
@@ -304,6 +306,7 @@ impl Arm {
     fn matches(&self, e: &Expectation) -> bool {
         e.task.is_none_or(|t| t == self.task)
             && e.expert.is_none_or(|x| x == self.expert)
+            && e.demos.is_none_or(|d| d == self.demos)
             && e.t_o.is_none_or(|t| t == self.t_o)
             && e.double_encoder.is_none_or(|d| d == self.double_encoder)
     }

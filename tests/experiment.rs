@@ -28,6 +28,7 @@ fn toy(out: &Path) -> ExperimentConfig {
         expect: vec![Expectation {
             task: None,
             expert: Some(ExpertName::Markovian),
+            demos: None,
             t_o: None,
             double_encoder: None,
             shape: Shape::Decreasing,

@@ -27,6 +27,7 @@ pub mod furniture;
 pub mod gear;
 pub mod kitchen;
 pub mod noise;
+pub mod pill;
 pub mod pusht;
 pub mod rollout;
 

@@ -75,6 +75,34 @@ impl PoseInterpolator {
         Ok(())
     }
 
+    /// The stream's whole state as 17 numbers (segment start pose, gripper, target pose,
+    /// gripper, start time), for snapshots; [`PoseInterpolator::from_state`] reads it back.
+    pub fn state(&self) -> [f64; 17] {
+        let mut out = [0.0; 17];
+        let (a, ga) = &self.from;
+        let (b, gb) = &self.to;
+        out[..3].copy_from_slice(&a.pos);
+        out[3..7].copy_from_slice(&a.quat);
+        out[7] = *ga;
+        out[8..11].copy_from_slice(&b.pos);
+        out[11..15].copy_from_slice(&b.quat);
+        out[15] = *gb;
+        out[16] = self.start;
+        out
+    }
+
+    /// The stream of [`PoseInterpolator::state`] with segments of `duration` seconds. Errors
+    /// as [`PoseInterpolator::new`].
+    pub fn from_state(state: &[f64; 17], duration: f64) -> Result<PoseInterpolator> {
+        let pose = |s: &[f64]| Pose::new([s[0], s[1], s[2]], [s[3], s[4], s[5], s[6]]);
+        let mut p = PoseInterpolator::new(pose(&state[8..15]), state[15], duration)?;
+        p.from = (pose(&state[..7]), state[7]);
+        p.from.0.rotation()?;
+        check_finite("gripper target", &[state[7]])?;
+        p.start = state[16];
+        Ok(p)
+    }
+
     /// The stream at time `t` (s): the segment's start before it began, the target after it
     /// ended, and in between position and gripper linear in time and the orientation by slerp
     /// (the shorter way). Errors with [`ControlError::NonFinite`] for a NaN time.
@@ -129,6 +157,9 @@ mod tests {
         s.retarget(1.05, c, 0.0).unwrap();
         assert!(close(&s.sample(1.05).unwrap().0, &mid));
         assert!(close(&s.sample(1.15).unwrap().0, &c));
+        // Its state round-trips.
+        let back = PoseInterpolator::from_state(&s.state(), 0.1).unwrap();
+        assert_eq!(back, s);
     }
 
     #[test]

@@ -41,6 +41,9 @@
 //! # Ok::<(), Box<dyn std::error::Error>>(())
 //! ```
 
+pub mod pill;
+pub mod pill_scene;
+
 use std::sync::Arc;
 
 use olx_core::control::nalgebra::SVector;
@@ -58,9 +61,13 @@ pub fn load_model() -> std::result::Result<Arc<Model>, mj::Error> {
     Ok(Arc::new(Model::from_xml_str(MODEL_XML, None)?))
 }
 
-/// Joint speed limits assumed for the ARX-5 arm joints (rad/s). ARX publishes none; π rad/s is
-/// a conservative figure for its motors, used by the IK's speed bounds.
-pub const ARX5_QD_MAX: [f64; 6] = [std::f64::consts::PI; 6];
+/// Joint speed limits assumed for the ARX-5 arm joints (rad/s), used by the IK's speed bounds.
+/// ARX publishes none: π rad/s for the shoulder and elbow (joints 1–3), 2π for the wrist
+/// (joints 4–6), which turns a held bottle upright in about 0.3 s.
+pub const ARX5_QD_MAX: [f64; 6] = {
+    use std::f64::consts::PI;
+    [PI, PI, PI, 2.0 * PI, 2.0 * PI, 2.0 * PI]
+};
 
 /// Largest finger-pad gap (m): each finger slides 0–0.044 m.
 pub const MAX_GRIPPER_GAP: f64 = 0.088;
@@ -141,6 +148,9 @@ impl Default for StackConfig {
 
 struct ArmStack {
     arm: Arm<6>,
+    /// The same arm in the robot-only model of the IK.
+    ik_arm: Arm<6>,
+    ik_qpos_adr: [usize; 6],
     ik: DiffIk<6>,
     interp: PoseInterpolator,
     /// The IK solution: the servos' joint targets, and the joint velocities toward it.
@@ -148,7 +158,6 @@ struct ArmStack {
     qd_ik: [f64; 6],
     /// The servos' velocity gains (`-biasprm[2]`).
     kv: [f64; 6],
-    qpos_adr: [usize; 6],
     gripper: ActuatorId,
     fingers: [JointId; 2],
 }
@@ -157,7 +166,8 @@ struct ArmStack {
 pub struct BimanualStack {
     cfg: StackConfig,
     arms: [ArmStack; 2],
-    /// Kinematics of the commanded configuration (the IK's model).
+    /// Kinematics of the commanded configuration: the robot alone ([`MODEL_XML`]), so the IK
+    /// never pays for a scene's contacts.
     scratch: Data,
     next_ik: f64,
     physics_per_action: usize,
@@ -173,7 +183,8 @@ impl std::fmt::Debug for BimanualStack {
 }
 
 impl BimanualStack {
-    /// The stack for `model` (the two arms of [`MODEL_XML`], or a scene that includes them).
+    /// The stack for `model` (the two arms of [`MODEL_XML`], or a scene that includes them;
+    /// the IK runs on [`MODEL_XML`] itself).
     /// Errors with [`ControlError::InvalidConfig`] for rates that are not positive or whose
     /// periods are not whole numbers of physics steps (the IK period must be one, the policy
     /// period a whole number of them up to rounding, e.g. 0.1 s = 50 steps of 2 ms), and as
@@ -201,14 +212,16 @@ impl BimanualStack {
             dt: 1.0 / cfg.ik_hz,
             ..cfg.ik.clone()
         };
+        let robot = load_model()?;
         let make = |side: Side| -> Result<ArmStack> {
             let arm = arm(model, side)?;
+            let ik_arm = self::arm(&robot, side)?;
+            let mut ik_qpos_adr = [0; 6];
+            for (a, j) in ik_qpos_adr.iter_mut().zip(ik_arm.joints()) {
+                *a = robot.joint_qposadr(*j)?;
+            }
             let ik = DiffIk::new(ik_cfg.clone(), *arm.limits())?;
             let p = side.prefix();
-            let mut qpos_adr = [0; 6];
-            for (a, j) in qpos_adr.iter_mut().zip(arm.joints()) {
-                *a = model.joint_qposadr(*j)?;
-            }
             let mut kv = [0.0; 6];
             for (i, k) in kv.iter_mut().enumerate() {
                 let act = model.actuator(&format!("{p}act{}", i + 1))?;
@@ -224,18 +237,19 @@ impl BimanualStack {
                 q_ik: [0.0; 6],
                 qd_ik: [0.0; 6],
                 kv,
-                qpos_adr,
                 gripper: model.actuator(&format!("{p}gripper"))?,
                 fingers: [
                     model.joint(&format!("{p}joint7"))?,
                     model.joint(&format!("{p}joint8"))?,
                 ],
                 arm,
+                ik_arm,
+                ik_qpos_adr,
             })
         };
         Ok(BimanualStack {
             arms: [make(Side::Left)?, make(Side::Right)?],
-            scratch: Data::new(model)?,
+            scratch: Data::new(&robot)?,
             next_ik: f64::NEG_INFINITY,
             physics_per_action: per_action.round() as usize,
             cfg,
@@ -285,6 +299,43 @@ impl BimanualStack {
     /// The IK solution of `side`: the joint targets of its servos (rad).
     pub fn joint_targets(&self, side: Side) -> [f64; 6] {
         self.arms[side.index()].q_ik
+    }
+
+    /// Numbers in [`BimanualStack::state`].
+    pub const STATE_LEN: usize = 2 * (6 + 6 + 17) + 1;
+
+    /// The stack's own state (IK solutions and velocities, interpolator segments, the next IK
+    /// tick), for env snapshots; [`BimanualStack::set_state`] puts it back.
+    pub fn state(&self) -> Vec<f64> {
+        let mut out = Vec::with_capacity(Self::STATE_LEN);
+        for s in &self.arms {
+            out.extend_from_slice(&s.q_ik);
+            out.extend_from_slice(&s.qd_ik);
+            out.extend_from_slice(&s.interp.state());
+        }
+        out.push(self.next_ik);
+        out
+    }
+
+    /// Restores a [`BimanualStack::state`]. Errors with [`ControlError::LengthMismatch`] for
+    /// a vector of another length, and as [`PoseInterpolator::from_state`].
+    pub fn set_state(&mut self, state: &[f64]) -> Result<()> {
+        if state.len() != Self::STATE_LEN {
+            return Err(ControlError::LengthMismatch {
+                what: "bimanual stack state".into(),
+                expected: Self::STATE_LEN,
+                got: state.len(),
+            });
+        }
+        let period = 1.0 / self.cfg.policy_hz;
+        for (s, chunk) in self.arms.iter_mut().zip(state.chunks_exact(29)) {
+            s.q_ik.copy_from_slice(&chunk[..6]);
+            s.qd_ik.copy_from_slice(&chunk[6..12]);
+            let interp: [f64; 17] = chunk[12..29].try_into().expect("17 values");
+            s.interp = PoseInterpolator::from_state(&interp, period)?;
+        }
+        self.next_ik = state[Self::STATE_LEN - 1];
+        Ok(())
     }
 
     /// Takes a policy action (14 values; see the module doc): each arm's new target is its
@@ -364,19 +415,17 @@ impl BimanualStack {
 
     fn ik_tick(&mut self, data: &mut Data, t: f64) -> Result<()> {
         let dt = 1.0 / self.cfg.ik_hz;
-        // The commanded configuration's kinematics: the measured state with each arm's joints
-        // at their IK solution.
-        self.scratch.set_qpos(data.qpos())?;
+        // The commanded configuration's kinematics: each arm's joints at their IK solution.
         for s in &self.arms {
             let qpos = self.scratch.qpos_mut();
-            for (a, q) in s.qpos_adr.iter().zip(s.q_ik) {
+            for (a, q) in s.ik_qpos_adr.iter().zip(s.q_ik) {
                 qpos[*a] = q;
             }
         }
         self.scratch.forward()?;
         for s in &mut self.arms {
             let (target, gap) = s.interp.sample(t)?;
-            let st = s.arm.state(&self.scratch)?;
+            let st = s.ik_arm.state(&self.scratch)?;
             let err = pose_error(&st.pose, &target)?;
             let twist: [f64; 6] = (err / dt).into();
             let q: [f64; 6] = SVector::from(s.q_ik).into();

@@ -1,0 +1,509 @@
+//! SinglePillDispense: the two ARX-5 arms hold a pill bottle (right) and its cap (left, as a
+//! cup); the robot must tip exactly one pill into the cap and right the bottle within 30 s
+//! (the paper's real-robot task, simulated; scene in [`super::pill_scene`]).
+//!
+//! **Episode.** A reset puts the arms home, drives both hands to their start poses (the bottle
+//! upright at about (0.30, −0.08, 0.25) m, the cap below and beside it, each jittered by up to
+//! [`PillDispenseConfig::start_jitter`] per axis) through the control stack, fills the bottle
+//! with a random number of pills (`min_pills..=scene.pills`; the others rest on the floor
+//! away from the table) and lets them settle. Then `max_steps` = 300 steps of 0.1 s (30 s).
+//!
+//! **Action** (14, [`super::BimanualStack::command`]): per arm a delta tool pose (m, rad, world
+//! frame) and a gripper gap (m); each delta is clipped to [`PillDispenseConfig::max_delta`].
+//!
+//! **Observation.** `proprio` (16) = per arm (left first) the tool-centre-point position (m),
+//! orientation (quaternion w-x-y-z, w ≥ 0) and gripper gap (m). `privileged` (4 + 3·N for
+//! N = `scene.pills`) = the bottle's tilt from upright (rad), the number of pills dispensed
+//! (out of the bottle by more than 1 cm), the number in the cap, the number of pills in play,
+//! then each pill's position in the bottle frame (m; zeros for the pills not in play).
+//!
+//! **Success**: exactly one pill dispensed, that pill in the cap, no other pill outside the
+//! bottle, and the bottle within [`PillDispenseConfig::righted_tilt`] of upright. Two pills
+//! dispensed end the episode as a failure (`dispensed_too_many`).
+
+use std::sync::Arc;
+
+use olx_core::control::nalgebra::{UnitQuaternion, Vector3};
+use olx_core::control::Pose;
+use olx_core::env::{ArraySpec, Env, EnvError, EnvSpec, EnvState, Observation, Step};
+use olx_core::mj::{self, Data, JointId, Model};
+use rand::{RngExt, SeedableRng};
+use rand_chacha::ChaCha8Rng;
+use serde::{Deserialize, Serialize};
+
+use super::pill_scene::{scene_xml, PillSceneConfig};
+use super::{BimanualStack, Side, StackConfig};
+use crate::camera::CameraRig;
+pub use crate::camera::ImageObsConfig;
+use crate::panda::control_error;
+
+/// The cameras of [`ImageObsConfig`]'s default list: the two wrist cameras and the overhead.
+pub const DEFAULT_CAMERAS: [&str; 3] = ["left_wrist", "right_wrist", "overhead"];
+
+/// The ARX-5 home joint positions of each arm (joints 1–6, fingers 7–8; the Menagerie's).
+pub const HOME: [f64; 8] = [0.0, 0.251, 0.314, 0.0, 0.0, 0.0, 0.044, -0.044];
+
+/// Start of the bottle's tool centre point (m, world), before jitter.
+pub const BOTTLE_START: [f64; 3] = [0.30, -0.08, 0.25];
+
+/// Start of the cap's tool centre point (m, world), before jitter: 4.5 cm toward the left arm
+/// and 6 cm below the bottle, where a pill tipped toward +y falls.
+pub const CAP_START: [f64; 3] = [0.30, -0.035, 0.19];
+
+/// Gripper gaps holding the bottle and the cap (their diameters, m).
+pub const GRIP_GAPS: [f64; 2] = [0.048, 0.0432];
+
+/// Settings of the task (TOML table; every field has a default).
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+#[serde(default, deny_unknown_fields)]
+pub struct PillDispenseConfig {
+    /// Bottle, cap and pills.
+    pub scene: PillSceneConfig,
+    /// Fewest pills in the bottle (default 12; at most `scene.pills`).
+    pub min_pills: usize,
+    /// Time limit in steps (default 300: the paper's 30 s at 10 Hz).
+    pub max_steps: usize,
+    /// Largest start offset of each hand per axis (m; default 0.015).
+    pub start_jitter: f64,
+    /// Largest tilt (rad) that counts as righted (default 0.35, 20°).
+    pub righted_tilt: f64,
+    /// Largest delta per action: position (m) and rotation (rad) (default 0.03, 0.7; the
+    /// wrist turns at most 0.63 rad per step).
+    pub max_delta: [f64; 2],
+    /// The control stack.
+    pub stack: StackConfig,
+    /// Camera images in every observation (needs the `render` feature); default `None`.
+    pub images: Option<ImageObsConfig>,
+}
+
+impl Default for PillDispenseConfig {
+    fn default() -> Self {
+        Self {
+            scene: PillSceneConfig::default(),
+            min_pills: 12,
+            max_steps: 300,
+            start_jitter: 0.015,
+            righted_tilt: 0.35,
+            max_delta: [0.03, 0.7],
+            stack: StackConfig::default(),
+            images: None,
+        }
+    }
+}
+
+/// The pill counts of a state.
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+struct Counts {
+    dispensed: usize,
+    in_cap: usize,
+    outside: usize,
+}
+
+/// The SinglePillDispense environment (see the module docs).
+pub struct SinglePillDispense {
+    config: PillDispenseConfig,
+    spec: EnvSpec,
+    data: Data,
+    stack: BimanualStack,
+    cameras: Option<CameraRig>,
+    arm_joints: Vec<(JointId, f64)>,
+    pills: Vec<JointId>,
+    n_pills: usize,
+    step: usize,
+    done: bool,
+    started: bool,
+}
+
+impl std::fmt::Debug for SinglePillDispense {
+    fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
+        f.debug_struct("SinglePillDispense")
+            .field("config", &self.config)
+            .field("step", &self.step)
+            .finish_non_exhaustive()
+    }
+}
+
+/// Loads the scene of `scene`. Errors with [`mj::Error`] when MuJoCo rejects it.
+pub fn load_model(scene: &PillSceneConfig) -> Result<Arc<Model>, mj::Error> {
+    let xml = scene_xml(scene).map_err(mj::Error::InvalidArgument)?;
+    Ok(Arc::new(Model::from_xml_str(&xml, None)?))
+}
+
+impl SinglePillDispense {
+    /// A fresh environment with its own model. Errors as [`SinglePillDispense::with_model`].
+    pub fn new(config: PillDispenseConfig) -> Result<Self, EnvError> {
+        let model = load_model(&config.scene)?;
+        Self::with_model(config, model)
+    }
+
+    /// An environment on `model` (from [`load_model`] with `config.scene`). Errors with
+    /// [`EnvError::InvalidSpec`] for bad settings (e.g. `min_pills` above `scene.pills`, a
+    /// bad stack rate, an unknown camera) and [`EnvError::Physics`] for a model without the
+    /// scene's names.
+    pub fn with_model(config: PillDispenseConfig, model: Arc<Model>) -> Result<Self, EnvError> {
+        let bad = |name: &str, reason: String| EnvError::InvalidSpec {
+            name: name.into(),
+            reason,
+        };
+        let n = config.scene.pills;
+        if n == 0 || config.min_pills == 0 || config.min_pills > n {
+            return Err(bad(
+                "PillDispenseConfig.min_pills",
+                format!("{} must be in 1..={n} (scene.pills)", config.min_pills),
+            ));
+        }
+        if !(config.righted_tilt > 0.0 && config.start_jitter >= 0.0) {
+            return Err(bad(
+                "PillDispenseConfig",
+                "righted_tilt must be > 0 and start_jitter ≥ 0".into(),
+            ));
+        }
+        let stack = BimanualStack::new(&model, config.stack.clone())
+            .map_err(control_error("PillDispenseConfig.stack"))?;
+        let mut arm_joints = Vec::new();
+        for side in Side::BOTH {
+            for (i, q) in HOME.iter().enumerate() {
+                arm_joints.push((
+                    model.joint(&format!("{}joint{}", side.prefix(), i + 1))?,
+                    *q,
+                ));
+            }
+        }
+        let pills = (0..n)
+            .map(|i| model.joint(&format!("pill{i}")))
+            .collect::<Result<Vec<_>, _>>()?;
+        let cameras = match &config.images {
+            Some(im) => Some(CameraRig::from_config(
+                "PillDispenseConfig.images",
+                &model,
+                im,
+                &DEFAULT_CAMERAS,
+            )?),
+            None => None,
+        };
+        let inf = f64::INFINITY;
+        let (dp, dr) = (config.max_delta[0], config.max_delta[1]);
+        let arm_low = [-dp, -dp, -dp, -dr, -dr, -dr, 0.0];
+        let arm_high = [dp, dp, dp, dr, dr, dr, super::MAX_GRIPPER_GAP];
+        let mut spec = EnvSpec {
+            name: "SinglePillDispense".into(),
+            action: ArraySpec::new(
+                "action",
+                [arm_low, arm_low].concat(),
+                [arm_high, arm_high].concat(),
+            )?,
+            observation: vec![
+                ArraySpec::unbounded("proprio", 16),
+                ArraySpec::new("privileged", vec![-inf; 4 + 3 * n], vec![inf; 4 + 3 * n])?,
+            ],
+            control_hz: config.stack.policy_hz,
+            max_steps: config.max_steps,
+        };
+        if let Some(rig) = &cameras {
+            spec.observation.extend(rig.specs());
+        }
+        Ok(Self {
+            data: Data::new(&model)?,
+            stack,
+            cameras,
+            arm_joints,
+            pills,
+            n_pills: n,
+            config,
+            spec,
+            step: 0,
+            done: false,
+            started: false,
+        })
+    }
+
+    /// The settings.
+    pub fn config(&self) -> &PillDispenseConfig {
+        &self.config
+    }
+
+    /// The simulation (read-only).
+    pub fn data(&self) -> &Data {
+        &self.data
+    }
+
+    /// Pills in play this episode.
+    pub fn pills_in_play(&self) -> usize {
+        self.n_pills
+    }
+
+    fn control(&mut self, action: &[f64]) -> Result<(), EnvError> {
+        self.stack
+            .command(&self.data, action)
+            .map_err(control_error("PillDispense action"))?;
+        self.stack
+            .run_period(&mut self.data)
+            .map_err(control_error("PillDispense stack"))?;
+        self.data.forward()?;
+        Ok(())
+    }
+
+    fn bottle_pose(&self) -> Result<Pose, EnvError> {
+        self.stack
+            .tcp_pose(&self.data, Side::Right)
+            .map_err(control_error("PillDispense"))
+    }
+
+    fn pill_positions(&self) -> Result<Vec<Vector3<f64>>, EnvError> {
+        self.pills[..self.n_pills]
+            .iter()
+            .map(|j| {
+                let q = self.data.joint_qpos(*j)?;
+                Ok(Vector3::new(q[0], q[1], q[2]))
+            })
+            .collect()
+    }
+
+    fn counts(&self) -> Result<Counts, EnvError> {
+        let s = &self.config.scene;
+        let bottle = self.bottle_pose()?;
+        let (bp, br) = frame(&bottle)?;
+        let cap = self
+            .stack
+            .tcp_pose(&self.data, Side::Left)
+            .map_err(control_error("PillDispense"))?;
+        let (cp, cr) = frame(&cap)?;
+        let mut c = Counts {
+            dispensed: 0,
+            in_cap: 0,
+            outside: 0,
+        };
+        for p in self.pill_positions()? {
+            let local = br.inverse() * (p - bp);
+            let radial = local.x.hypot(local.y);
+            let half = s.bottle_length / 2.0;
+            let inside = radial < s.bottle_radius && local.z.abs() < half;
+            if !inside {
+                c.outside += 1;
+                // Out by more than 1 cm from the bottle's volume.
+                let dr = (radial - s.bottle_radius).max(0.0);
+                let dz = (local.z.abs() - half).max(0.0);
+                if dr.hypot(dz) > 0.01 {
+                    c.dispensed += 1;
+                }
+            }
+            let in_cap = cr.inverse() * (p - cp);
+            if in_cap.x.hypot(in_cap.y) < s.cap_radius
+                && in_cap.z > -s.cap_depth / 2.0 - 0.002
+                && in_cap.z < s.cap_depth / 2.0 + 0.01
+            {
+                c.in_cap += 1;
+            }
+        }
+        Ok(c)
+    }
+
+    fn tilt(&self) -> Result<f64, EnvError> {
+        let (_, r) = frame(&self.bottle_pose()?)?;
+        Ok((r * Vector3::z()).z.clamp(-1.0, 1.0).acos())
+    }
+
+    fn observe(&self) -> Result<Observation, EnvError> {
+        let mut proprio = Vec::with_capacity(16);
+        for side in Side::BOTH {
+            let p = self
+                .stack
+                .tcp_pose(&self.data, side)
+                .map_err(control_error("PillDispense"))?;
+            let mut q = p.quat;
+            if q[0] < 0.0 {
+                q.iter_mut().for_each(|v| *v = -*v);
+            }
+            proprio.extend_from_slice(&p.pos);
+            proprio.extend_from_slice(&q);
+            let p7 = self
+                .data
+                .joint_qpos(self.arm_joints[side as usize * 8 + 6].0)?[0];
+            let p8 = self
+                .data
+                .joint_qpos(self.arm_joints[side as usize * 8 + 7].0)?[0];
+            proprio.push(p7 - p8);
+        }
+        let c = self.counts()?;
+        let mut privileged = vec![
+            self.tilt()?,
+            c.dispensed as f64,
+            c.in_cap as f64,
+            self.n_pills as f64,
+        ];
+        let (bp, br) = frame(&self.bottle_pose()?)?;
+        for p in self.pill_positions()? {
+            let local = br.inverse() * (p - bp);
+            privileged.extend_from_slice(&[local.x, local.y, local.z]);
+        }
+        privileged.resize(4 + 3 * self.config.scene.pills, 0.0);
+        let images = match &self.cameras {
+            Some(rig) => rig.render(&self.data)?,
+            None => Vec::new(),
+        };
+        Ok(Observation {
+            proprio,
+            privileged,
+            images,
+        })
+    }
+
+    /// Drives both hands to `targets` (tool positions, world) keeping their orientation.
+    fn drive_to(&mut self, targets: [[f64; 3]; 2], periods: usize) -> Result<(), EnvError> {
+        let starts = [
+            self.stack.target(Side::Left).0.pos,
+            self.stack.target(Side::Right).0.pos,
+        ];
+        let moves = periods.saturating_sub(4).max(1);
+        for k in 0..periods {
+            let mut a = [0.0; 14];
+            for (arm, (t, s)) in targets.iter().zip(starts).enumerate() {
+                if k < moves {
+                    for i in 0..3 {
+                        a[7 * arm + i] = (t[i] - s[i]) / moves as f64;
+                    }
+                }
+                a[7 * arm + 6] = GRIP_GAPS[arm];
+            }
+            self.control(&a)?;
+        }
+        Ok(())
+    }
+}
+
+/// A pose's position and rotation.
+fn frame(p: &Pose) -> Result<(Vector3<f64>, UnitQuaternion<f64>), EnvError> {
+    let f = control_error("PillDispense");
+    Ok((p.position().map_err(f)?, p.rotation().map_err(f)?))
+}
+
+impl Env for SinglePillDispense {
+    fn spec(&self) -> &EnvSpec {
+        &self.spec
+    }
+
+    fn reset(&mut self, seed: u64) -> Result<Observation, EnvError> {
+        let mut rng = ChaCha8Rng::seed_from_u64(seed);
+        self.data.reset()?;
+        for &(j, q) in &self.arm_joints {
+            self.data.set_joint_qpos(j, &[q])?;
+        }
+        // Pills wait on the floor, away from the table, until placed.
+        for (i, j) in self.pills.iter().enumerate() {
+            let x = -0.8 - 0.02 * (i % 10) as f64;
+            let y = 0.02 * (i / 10) as f64;
+            self.data
+                .set_joint_qpos(*j, &[x, y, -0.745, 1.0, 0.0, 0.0, 0.0])?;
+        }
+        self.data.forward()?;
+        self.stack
+            .reset(&self.data)
+            .map_err(control_error("PillDispense"))?;
+        let jitter = self.config.start_jitter;
+        let mut jit = |p: [f64; 3]| p.map(|v| v + rng.random_range(-jitter..=jitter));
+        let targets = [jit(CAP_START), jit(BOTTLE_START)];
+        self.drive_to(targets, 14)?;
+        // Fill the bottle: rings of six around its axis, from the bottom up.
+        let s = self.config.scene.clone();
+        self.n_pills = rng.random_range(self.config.min_pills..=s.pills);
+        let (bp, br) = frame(&self.bottle_pose()?)?;
+        let ring = s.bottle_radius - s.wall - s.pill_radius - 0.0015;
+        let spin: f64 = rng.random_range(0.0..std::f64::consts::TAU);
+        for i in 0..self.n_pills {
+            let layer = (i / 6) as f64;
+            let th = spin + (i % 6) as f64 * std::f64::consts::FRAC_PI_3 + 0.5 * layer;
+            let local = Vector3::new(
+                ring * th.cos(),
+                ring * th.sin(),
+                -s.bottle_length / 2.0 + s.wall + s.pill_radius + 0.002 + 0.0095 * layer,
+            );
+            let p = bp + br * local;
+            self.data
+                .set_joint_qpos(self.pills[i], &[p.x, p.y, p.z, 1.0, 0.0, 0.0, 0.0])?;
+        }
+        self.data.forward()?;
+        // Let them settle (the hands hold still).
+        self.drive_to(targets, 5)?;
+        self.step = 0;
+        self.done = false;
+        self.started = true;
+        self.observe()
+    }
+
+    fn step(&mut self, action: &[f64]) -> Result<Step, EnvError> {
+        if !self.started {
+            return Err(EnvError::NotReset);
+        }
+        if self.done {
+            return Err(EnvError::EpisodeOver { step: self.step });
+        }
+        self.spec.action.check(action)?;
+        let a = self.spec.action.clip(action);
+        self.control(&a)?;
+        self.step += 1;
+        let c = self.counts()?;
+        let failure = (c.dispensed >= 2).then(|| "dispensed_too_many".to_string());
+        let success = failure.is_none()
+            && c.dispensed == 1
+            && c.in_cap == 1
+            && c.outside == 1
+            && self.tilt()? < self.config.righted_tilt;
+        let truncated = !success && failure.is_none() && self.step >= self.spec.max_steps;
+        self.done = success || truncated || failure.is_some();
+        Ok(Step {
+            obs: self.observe()?,
+            success,
+            done: self.done,
+            truncated,
+            failure,
+        })
+    }
+
+    fn observation(&self) -> Result<Observation, EnvError> {
+        if !self.started {
+            return Err(EnvError::NotReset);
+        }
+        self.observe()
+    }
+
+    fn snapshot(&self) -> Result<EnvState, EnvError> {
+        if !self.started {
+            return Err(EnvError::NotReset);
+        }
+        let mut task = vec![self.n_pills as f64];
+        task.extend(self.stack.state());
+        Ok(EnvState {
+            physics: self.data.snapshot()?,
+            step: self.step,
+            done: self.done,
+            task,
+        })
+    }
+
+    fn restore(&mut self, state: &EnvState) -> Result<Observation, EnvError> {
+        let n = state.task.first().copied().unwrap_or(-1.0);
+        if state.task.len() != 1 + BimanualStack::STATE_LEN
+            || !(n >= 1.0 && n <= self.config.scene.pills as f64)
+            || state.step > self.spec.max_steps
+        {
+            return Err(EnvError::ForeignState(format!(
+                "{} task variables at step {} do not belong to {} (max {} steps)",
+                state.task.len(),
+                state.step,
+                self.spec.name,
+                self.spec.max_steps
+            )));
+        }
+        self.data.restore(&state.physics)?;
+        self.data.forward()?;
+        self.data.restore(&state.physics)?;
+        self.stack
+            .set_state(&state.task[1..])
+            .map_err(control_error("PillDispense snapshot"))?;
+        self.n_pills = n as usize;
+        self.step = state.step;
+        self.done = state.done;
+        self.started = true;
+        self.observe()
+    }
+}

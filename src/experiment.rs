@@ -769,7 +769,8 @@ pub fn run_experiment(cfg: &ExperimentConfig) -> Result<ExperimentReport, Experi
         files,
         total_s: started.elapsed().as_secs_f64(),
     };
-    // A run that only reused finished stages leaves the record of the run that did the work.
+    // A run that only reused finished stages, and found the same results, leaves the record of
+    // the run that did the work (its config may predate fields added since, with defaults).
     let record = cfg.out.join("experiment.json");
     let unchanged = report.trained.is_empty()
         && report.swept.is_empty()
@@ -777,7 +778,7 @@ pub fn run_experiment(cfg: &ExperimentConfig) -> Result<ExperimentReport, Experi
         && std::fs::read(&record)
             .ok()
             .and_then(|t| serde_json::from_slice::<ExperimentReport>(&t).ok())
-            .is_some_and(|old| old.config == report.config && old.arms == report.arms);
+            .is_some_and(|old| old.arms == report.arms);
     if !unchanged {
         write_json(&record, &report)?;
     }

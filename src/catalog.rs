@@ -37,9 +37,11 @@ use olx_experts::gear::{MarkovianGearExpert, NonMarkovianGearExpert};
 use olx_experts::kitchen::{
     KitchenExpert, KitchenExpertError, NonMarkovianKitchenConfig, NonMarkovianKitchenExpert,
 };
+use olx_experts::pill::{NonMarkovianPillExpert, PillExpert, PillExpertConfig, PillInjections};
 use olx_experts::pusht::non_markovian::NonMarkovianConfigError;
 use olx_experts::pusht::{MarkovianPushExpert, NonMarkovianConfig, NonMarkovianPushExpert};
 use olx_experts::Expert;
+use olx_tasks::arx5::pill::{self, PillDispenseConfig, SinglePillDispense};
 use olx_tasks::furniture::{self, FurnitureOneLeg, OneLegConfig};
 use olx_tasks::gear::{self, GearConfig, GearInsertion};
 use olx_tasks::kitchen::{self, layout, Kitchen, KitchenConfig};
@@ -72,15 +74,21 @@ pub enum TaskName {
     /// joint-velocity actions at 12.5 Hz; the episode's 4-subtask plan is a policy input.
     #[serde(rename = "kitchen")]
     Kitchen,
+    /// SinglePillDispense (the paper's ARX-5 hardware task, simulated): tip exactly one pill
+    /// from the bottle into the cap and right the bottle within 300 steps of 0.1 s; 14-D
+    /// bimanual delta-pose + gripper actions through the 125 Hz IK stack.
+    #[serde(rename = "single-pill-dispense")]
+    SinglePillDispense,
 }
 
 /// Every task name, in the order `--help` lists them.
-pub const TASKS: [TaskName; 5] = [
+pub const TASKS: [TaskName; 6] = [
     TaskName::PushTM,
     TaskName::PushTD,
     TaskName::GearInsertion,
     TaskName::FurnitureOneLeg,
     TaskName::Kitchen,
+    TaskName::SinglePillDispense,
 ];
 
 /// The environment of a task: one of the scene types, behind one [`Env`] implementation.
@@ -94,6 +102,8 @@ pub enum TaskEnv {
     Furniture(Box<FurnitureOneLeg>),
     /// Franka Kitchen.
     Kitchen(Box<Kitchen>),
+    /// SinglePillDispense.
+    Pill(Box<SinglePillDispense>),
 }
 
 impl TaskEnv {
@@ -135,6 +145,7 @@ impl TaskEnv {
             Self::Gear(e) => e.as_ref(),
             Self::Furniture(e) => e.as_ref(),
             Self::Kitchen(e) => e.as_ref(),
+            Self::Pill(e) => e.as_ref(),
         }
     }
 
@@ -144,6 +155,7 @@ impl TaskEnv {
             Self::Gear(e) => e.as_mut(),
             Self::Furniture(e) => e.as_mut(),
             Self::Kitchen(e) => e.as_mut(),
+            Self::Pill(e) => e.as_mut(),
         }
     }
 }
@@ -205,6 +217,7 @@ impl TaskName {
             Self::GearInsertion => "gear-insertion",
             Self::FurnitureOneLeg => "furniture-one-leg",
             Self::Kitchen => "kitchen",
+            Self::SinglePillDispense => "single-pill-dispense",
         }
     }
 
@@ -217,6 +230,7 @@ impl TaskName {
             Self::GearInsertion => "GearInsertion",
             Self::FurnitureOneLeg => "FurnitureSimOneLeg",
             Self::Kitchen => "Kitchen",
+            Self::SinglePillDispense => "SinglePillDispense",
         }
     }
 
@@ -225,7 +239,10 @@ impl TaskName {
         match self {
             Self::PushTM => Some(Variant::M),
             Self::PushTD => Some(Variant::D),
-            Self::GearInsertion | Self::FurnitureOneLeg | Self::Kitchen => None,
+            Self::GearInsertion
+            | Self::FurnitureOneLeg
+            | Self::Kitchen
+            | Self::SinglePillDispense => None,
         }
     }
 
@@ -241,6 +258,7 @@ impl TaskName {
             Self::PushTM | Self::PushTD => "overhead",
             Self::GearInsertion | Self::FurnitureOneLeg => "front",
             Self::Kitchen => "scene_cam",
+            Self::SinglePillDispense => "overhead",
         }
     }
 
@@ -323,6 +341,21 @@ impl TaskName {
                     config, model,
                 )?)))
             }
+            Self::SinglePillDispense => {
+                static MODEL: Shared = OnceLock::new();
+                let default = PillDispenseConfig::default();
+                let model = MODEL
+                    .get_or_init(|| pill::load_model(&default.scene))
+                    .clone()?;
+                let config = PillDispenseConfig {
+                    images,
+                    max_steps: max_steps.unwrap_or(default.max_steps),
+                    ..default
+                };
+                Ok(TaskEnv::Pill(Box::new(SinglePillDispense::with_model(
+                    config, model,
+                )?)))
+            }
         }
     }
 
@@ -336,7 +369,9 @@ impl TaskName {
     /// pose; 14), and, not read by default, `robot_pose` (`robot_state` without the two
     /// velocities; 10: the noise-injection experiment's velocity-free input). Kitchen: `agent_pos` (the noisy robot joint positions, 9), `object_state`
     /// (the noisy object joint positions, 21) and `subtask_sequence` (the plan one-hot, 4
-    /// slots × 7 subtasks, 28).
+    /// slots × 7 subtasks, 28). SinglePillDispense: `robot_state` (per arm the tool position,
+    /// quaternion and gripper gap; 16) and `pill_state` (bottle tilt, pills dispensed, in the
+    /// cap and in play, then each pill's position in the bottle frame; 4 + 3·24).
     pub fn obs_keys(self) -> Vec<ObsKey> {
         let key = |name, field, dim| ObsKey {
             name,
@@ -380,6 +415,13 @@ impl TaskName {
                     key("subtask_sequence", slice(layout::PLAN), layout::PLAN.len()),
                 ]
             }
+            Self::SinglePillDispense => {
+                let pills = PillDispenseConfig::default().scene.pills;
+                vec![
+                    key("robot_state", ObsField::Proprio, 16),
+                    key("pill_state", ObsField::Privileged, 4 + 3 * pills),
+                ]
+            }
         }
     }
 
@@ -396,6 +438,7 @@ impl TaskName {
             Self::GearInsertion => 7,
             Self::FurnitureOneLeg => 10,
             Self::Kitchen => 9,
+            Self::SinglePillDispense => 14,
         }
     }
 
@@ -634,6 +677,13 @@ impl ExpertName {
             TaskName::FurnitureOneLeg => {
                 TaskExpert::OneLegMarkovian(Box::new(MarkovianOneLegExpert::new()))
             }
+            TaskName::SinglePillDispense if nm => {
+                TaskExpert::PillNonMarkovian(Box::new(NonMarkovianPillExpert::new(
+                    PillExpertConfig::default(),
+                    injections.parse::<PillInjections>(task)?,
+                )))
+            }
+            TaskName::SinglePillDispense => TaskExpert::PillMarkovian(Box::default()),
             TaskName::Kitchen => {
                 let model_error = |message: String| ExpertConfigError::Model { task, message };
                 let model = kitchen_model().map_err(|e| model_error(e.to_string()))?;
@@ -695,6 +745,10 @@ pub enum TaskExpert {
     /// The non-Markovian Kitchen expert (sticky transitions, pauses; its policies do not see
     /// the plan, [`TaskName::policy_keys`]).
     KitchenNonMarkovian(Box<NonMarkovianKitchenExpert>),
+    /// The Markovian SinglePillDispense expert.
+    PillMarkovian(Box<PillExpert>),
+    /// The non-Markovian SinglePillDispense expert (latent shakes and pauses).
+    PillNonMarkovian(Box<NonMarkovianPillExpert>),
 }
 
 impl TaskExpert {
@@ -705,11 +759,13 @@ impl TaskExpert {
             Self::PushMarkovian(_)
             | Self::GearMarkovian(_)
             | Self::OneLegMarkovian(_)
-            | Self::Kitchen(_) => serde_json::json!({}),
+            | Self::Kitchen(_)
+            | Self::PillMarkovian(_) => serde_json::json!({}),
             Self::PushNonMarkovian(e) => serde_json::to_value(e.config()).unwrap_or_default(),
             Self::GearNonMarkovian(e) => serde_json::to_value(e.config()).unwrap_or_default(),
             Self::OneLegNonMarkovian(e) => serde_json::to_value(e.config()).unwrap_or_default(),
             Self::KitchenNonMarkovian(e) => serde_json::to_value(e.config()).unwrap_or_default(),
+            Self::PillNonMarkovian(e) => serde_json::to_value(e.injections()).unwrap_or_default(),
         }
     }
 
@@ -723,6 +779,8 @@ impl TaskExpert {
             Self::OneLegNonMarkovian(e) => e.as_ref(),
             Self::Kitchen(e) => e.as_ref(),
             Self::KitchenNonMarkovian(e) => e.as_ref(),
+            Self::PillMarkovian(e) => e.as_ref(),
+            Self::PillNonMarkovian(e) => e.as_ref(),
         }
     }
 
@@ -736,6 +794,8 @@ impl TaskExpert {
             Self::OneLegNonMarkovian(e) => e.as_mut(),
             Self::Kitchen(e) => e.as_mut(),
             Self::KitchenNonMarkovian(e) => e.as_mut(),
+            Self::PillMarkovian(e) => e.as_mut(),
+            Self::PillNonMarkovian(e) => e.as_mut(),
         }
     }
 }
@@ -787,6 +847,9 @@ mod tests {
                 let json = x.config_json();
                 match e {
                     ExpertName::Markovian => assert_eq!(json, serde_json::json!({})),
+                    ExpertName::NonMarkovian if t == TaskName::SinglePillDispense => {
+                        assert!(json.get("shake_probability").is_some(), "{json}")
+                    }
                     ExpertName::NonMarkovian => assert!(json.get("sticky").is_some(), "{json}"),
                 }
             }

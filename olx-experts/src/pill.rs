@@ -247,6 +247,11 @@ pub struct NonMarkovianPillExpert {
 }
 
 impl NonMarkovianPillExpert {
+    /// The injections.
+    pub fn injections(&self) -> &PillInjections {
+        &self.injections
+    }
+
     /// An expert with `rules` and `injections`. Call [`Expert::reset`] before an episode.
     pub fn new(rules: PillExpertConfig, injections: PillInjections) -> Self {
         Self {

@@ -19,7 +19,8 @@
 //!
 //! **Success**: exactly one pill dispensed, that pill in the cap, no other pill outside the
 //! bottle, and the bottle within [`PillDispenseConfig::righted_tilt`] of upright. Two pills
-//! dispensed end the episode as a failure (`dispensed_too_many`).
+//! dispensed end the episode as a failure (`dispensed_too_many`), and so does a pill that fell
+//! past the cap to within 5 cm of the table (`pill_dropped`).
 
 use std::sync::Arc;
 
@@ -97,6 +98,8 @@ struct Counts {
     dispensed: usize,
     in_cap: usize,
     outside: usize,
+    /// Pills within 5 cm of the table top: fallen past the cap.
+    dropped: usize,
 }
 
 /// The SinglePillDispense environment (see the module docs).
@@ -272,8 +275,12 @@ impl SinglePillDispense {
             dispensed: 0,
             in_cap: 0,
             outside: 0,
+            dropped: 0,
         };
         for p in self.pill_positions()? {
+            if p.z < 0.05 {
+                c.dropped += 1;
+            }
             let local = br.inverse() * (p - bp);
             let radial = local.x.hypot(local.y);
             let half = s.bottle_length / 2.0;
@@ -442,7 +449,13 @@ impl Env for SinglePillDispense {
         self.control(&a)?;
         self.step += 1;
         let c = self.counts()?;
-        let failure = (c.dispensed >= 2).then(|| "dispensed_too_many".to_string());
+        let failure = if c.dispensed >= 2 {
+            Some("dispensed_too_many".to_string())
+        } else if c.dropped > 0 {
+            Some("pill_dropped".to_string())
+        } else {
+            None
+        };
         let success = failure.is_none()
             && c.dispensed == 1
             && c.in_cap == 1

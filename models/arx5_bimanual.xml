@@ -20,7 +20,7 @@
   ctrlrange = the joint range, forcerange = the Menagerie's (+-100 N.m arm, +-10 N fingers). The
   Euler integrator treats the kv terms explicitly; with these gains
   and the armature the wrist links are stable at a 2 ms step (tested), and Euler steps the pill
-  scene (24 free bodies) 3.5x faster than the implicit integrator. Gravity is compensated outside the model (olx_tasks::arx5 adds the bias forces of the
+  scene (up to 24 free bodies) about 2x faster than the implicit integrator (examples/bench_pill.rs). Gravity is compensated outside the model (olx_tasks::arx5 adds the bias forces of the
   arm dofs to qfrc_applied every step, as the ARX SDK's gravity compensation does).
 
   Collision filtering: robot geoms have contype="0" conaffinity="1" (they touch the table and

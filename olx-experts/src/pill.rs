@@ -30,7 +30,7 @@ pub struct PillExpertConfig {
     pub fast_until: f64,
     /// Tip rate before `fast_until` (rad per step; default 0.15).
     pub fast_rate: f64,
-    /// Tip rate after it (rad per step; default 0.02).
+    /// Tip rate after it (rad per step; default 0.01).
     pub slow_rate: f64,
     /// Righting rate (rad per step; default 0.6, limited by the wrist speed to 0.63).
     pub right_rate: f64,
@@ -52,7 +52,7 @@ impl Default for PillExpertConfig {
         Self {
             fast_until: 1.3,
             fast_rate: 0.15,
-            slow_rate: 0.02,
+            slow_rate: 0.01,
             right_rate: 0.6,
             lip_margin: 0.004,
             bottle_length: 0.0711,

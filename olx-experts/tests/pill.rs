@@ -62,7 +62,7 @@ fn a_restored_snapshot_repeats_the_episode() {
 fn the_markovian_expert_dispenses_one_pill_and_rights_the_bottle() {
     let mut e = env();
     let mut expert = PillExpert::default();
-    // Seed 11 is one of the expert's successes (it succeeds on about two thirds of resets:
+    // Seed 11 is one of the expert's successes (27 of seeds 0-29:
     // `cargo run --release -p olx-experts --example pill_expert -- 30 0`).
     let ep = run_episode(&mut e, &mut expert, 11).unwrap();
     assert!(ep.outcome.success, "{:?}", ep.outcome);

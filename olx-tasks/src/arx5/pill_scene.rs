@@ -6,7 +6,8 @@
 //! that hold them (their geoms are children of `link6`, the grasp centred on the tool centre
 //! point, the bottle's axis along the tool's z), so a grasp never slips; the pills are free
 //! bodies (capsules). The bottle's wall is a ring of boxes, its bottom a disc, its mouth the
-//! full inner diameter; the cap is a shallow cup of the same construction.
+//! full inner diameter; the cap is a shallow cup of the same construction. Friction cones are
+//! pyramidal with impratio 1 (the robot model's elliptic cones cost about 3.5x more here).
 
 /// Geometry of the bottle, cap and pills (m, kg).
 #[derive(Debug, Clone, PartialEq, serde::Serialize, serde::Deserialize)]
@@ -100,6 +101,15 @@ pub fn scene_xml(cfg: &PillSceneConfig) -> Result<String, String> {
                     solref=\"0.004 1\" condim=\"3\" rgba=\"0.95 0.95 0.9 1\"/>\n    \
                     </default>";
     replace(&mut xml, "<default>", defaults.to_string())?;
+    // Pyramidal friction cones and impratio 1: the Menagerie's elliptic cones with impratio 10
+    // keep grasps from slipping, but here the held objects are part of the hands, and with the
+    // pills settled in the bottle the pyramidal cones step about 3.5x faster
+    // (`cargo run --release --example bench_pill`).
+    let option = "cone=\"elliptic\" impratio=\"10\"";
+    if !xml.contains(option) {
+        return Err(format!("arx5_bimanual.xml has no `{option}`"));
+    }
+    xml = xml.replacen(option, "cone=\"pyramidal\" impratio=\"1\"", 1);
     let bottle = cup(
         "bottle",
         GRASP_X,

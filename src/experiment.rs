@@ -769,8 +769,9 @@ pub fn run_experiment(cfg: &ExperimentConfig) -> Result<ExperimentReport, Experi
         files,
         total_s: started.elapsed().as_secs_f64(),
     };
-    // A run that only reused finished stages, and found the same results, leaves the record of
-    // the run that did the work (its config may predate fields added since, with defaults).
+    // A run that only reused finished stages, and found the same points, leaves the record of
+    // the run that did the work (its config may predate fields added since, or other
+    // `[[expect]]`s; RESULTS.md is written from the current config).
     let record = cfg.out.join("experiment.json");
     let unchanged = report.trained.is_empty()
         && report.swept.is_empty()
@@ -778,7 +779,14 @@ pub fn run_experiment(cfg: &ExperimentConfig) -> Result<ExperimentReport, Experi
         && std::fs::read(&record)
             .ok()
             .and_then(|t| serde_json::from_slice::<ExperimentReport>(&t).ok())
-            .is_some_and(|old| old.arms == report.arms);
+            .is_some_and(|old| {
+                old.arms.len() == report.arms.len()
+                    && old
+                        .arms
+                        .iter()
+                        .zip(&report.arms)
+                        .all(|(a, b)| a.id == b.id && a.points == b.points)
+            });
     if !unchanged {
         write_json(&record, &report)?;
     }

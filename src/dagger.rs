@@ -695,11 +695,7 @@ fn collect_corrections(
 
     // 2–3. Gate and correct each failure (in parallel, each on its own env and experts).
     let injections = b.base.injections(task);
-    let spec = make_env()
-        .map_err(|e| err(e.to_string()))?
-        .spec()
-        .action
-        .clone();
+    let spec = envs[0].spec().action.clone();
     let expert_env = || task.make_env_with(None, task.demo_max_steps(b.arm.expert));
     let outcomes: Vec<Result<Examined, String>> = failed
         .par_iter()

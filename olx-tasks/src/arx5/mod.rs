@@ -160,6 +160,8 @@ struct ArmStack {
     kv: [f64; 6],
     gripper: ActuatorId,
     fingers: [JointId; 2],
+    /// The fingers' dof (qvel) indices.
+    finger_dofs: [usize; 2],
 }
 
 /// The 10 Hz → 125 Hz → IK → joint PD stack of both arms (see the module doc).
@@ -227,6 +229,10 @@ impl BimanualStack {
                 let act = model.actuator(&format!("{p}act{}", i + 1))?;
                 *k = -model.actuator_biasprm(act)?[2];
             }
+            let fingers = [
+                model.joint(&format!("{p}joint7"))?,
+                model.joint(&format!("{p}joint8"))?,
+            ];
             Ok(ArmStack {
                 ik,
                 interp: PoseInterpolator::new(
@@ -238,10 +244,11 @@ impl BimanualStack {
                 qd_ik: [0.0; 6],
                 kv,
                 gripper: model.actuator(&format!("{p}gripper"))?,
-                fingers: [
-                    model.joint(&format!("{p}joint7"))?,
-                    model.joint(&format!("{p}joint8"))?,
+                finger_dofs: [
+                    model.joint_dofadr(fingers[0])?,
+                    model.joint_dofadr(fingers[1])?,
                 ],
+                fingers,
                 arm,
                 ik_arm,
                 ik_qpos_adr,
@@ -378,27 +385,36 @@ impl BimanualStack {
             self.next_ik = t + 1.0 / self.cfg.ik_hz;
         }
         if self.cfg.gravity_compensation || self.cfg.velocity_feedforward {
-            let model = Arc::clone(data.model());
-            let mut applied = data.qfrc_applied().to_vec();
+            // The forces of each arm's 6 joints and 2 fingers, from this step's bias forces.
+            let mut forces = [[(0usize, 0.0f64); 8]; 2];
             let bias = data.qfrc_bias();
-            for s in &self.arms {
+            for (f, s) in forces.iter_mut().zip(&self.arms) {
                 for (i, &d) in s.arm.dofs().iter().enumerate() {
-                    applied[d] = 0.0;
-                    if self.cfg.gravity_compensation {
-                        applied[d] += bias[d];
-                    }
-                    if self.cfg.velocity_feedforward {
-                        applied[d] += s.kv[i] * s.qd_ik[i];
-                    }
+                    let gravity = if self.cfg.gravity_compensation {
+                        bias[d]
+                    } else {
+                        0.0
+                    };
+                    let feedforward = if self.cfg.velocity_feedforward {
+                        s.kv[i] * s.qd_ik[i]
+                    } else {
+                        0.0
+                    };
+                    f[i] = (d, gravity + feedforward);
                 }
-                if self.cfg.gravity_compensation {
-                    for f in &s.fingers {
-                        let d = model.joint_dofadr(*f)?;
-                        applied[d] = bias[d];
-                    }
+                for (k, &d) in s.finger_dofs.iter().enumerate() {
+                    let gravity = if self.cfg.gravity_compensation {
+                        bias[d]
+                    } else {
+                        0.0
+                    };
+                    f[6 + k] = (d, gravity);
                 }
             }
-            data.set_qfrc_applied(&applied)?;
+            let applied = data.qfrc_applied_mut();
+            for (d, v) in forces.iter().flatten() {
+                applied[*d] = *v;
+            }
         }
         data.step2()?;
         Ok(())

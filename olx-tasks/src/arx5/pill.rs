@@ -311,6 +311,11 @@ impl SinglePillDispense {
     }
 
     fn observe(&self) -> Result<Observation, EnvError> {
+        self.observe_with(self.counts()?, self.tilt()?)
+    }
+
+    /// The observation, given this state's pill counts and bottle tilt.
+    fn observe_with(&self, c: Counts, tilt: f64) -> Result<Observation, EnvError> {
         let mut proprio = Vec::with_capacity(16);
         for side in Side::BOTH {
             let p = self
@@ -331,9 +336,8 @@ impl SinglePillDispense {
                 .joint_qpos(self.arm_joints[side as usize * 8 + 7].0)?[0];
             proprio.push(p7 - p8);
         }
-        let c = self.counts()?;
         let mut privileged = vec![
-            self.tilt()?,
+            tilt,
             c.dispensed as f64,
             c.in_cap as f64,
             self.n_pills as f64,
@@ -449,6 +453,7 @@ impl Env for SinglePillDispense {
         self.control(&a)?;
         self.step += 1;
         let c = self.counts()?;
+        let tilt = self.tilt()?;
         let failure = if c.dispensed >= 2 {
             Some("dispensed_too_many".to_string())
         } else if c.dropped > 0 {
@@ -460,11 +465,11 @@ impl Env for SinglePillDispense {
             && c.dispensed == 1
             && c.in_cap == 1
             && c.outside == 1
-            && self.tilt()? < self.config.righted_tilt;
+            && tilt < self.config.righted_tilt;
         let truncated = !success && failure.is_none() && self.step >= self.spec.max_steps;
         self.done = success || truncated || failure.is_some();
         Ok(Step {
-            obs: self.observe()?,
+            obs: self.observe_with(c, tilt)?,
             success,
             done: self.done,
             truncated,

@@ -30,6 +30,9 @@
 use crate::eval::{ObsField, PolicyInputs};
 use olx_core::env::{Env, EnvError, EnvSpec, EnvState, Observation, Step};
 use olx_core::mj::Model;
+use olx_experts::baggie::{
+    BaggieExpert, BaggieExpertConfig, BaggieInjections, NonMarkovianBaggieExpert,
+};
 use olx_experts::furniture::non_markovian::NonMarkovianOneLegConfig;
 use olx_experts::furniture::{MarkovianOneLegExpert, NonMarkovianOneLegExpert};
 use olx_experts::gear::non_markovian::NonMarkovianGearConfig;
@@ -41,6 +44,7 @@ use olx_experts::pill::{NonMarkovianPillExpert, PillExpert, PillExpertConfig, Pi
 use olx_experts::pusht::non_markovian::NonMarkovianConfigError;
 use olx_experts::pusht::{MarkovianPushExpert, NonMarkovianConfig, NonMarkovianPushExpert};
 use olx_experts::Expert;
+use olx_tasks::arx5::baggie::{self, BaggieConfig, SlipIntoBaggie};
 use olx_tasks::arx5::pill::{self, PillDispenseConfig, SinglePillDispense};
 use olx_tasks::furniture::{self, FurnitureOneLeg, OneLegConfig};
 use olx_tasks::gear::{self, GearConfig, GearInsertion};
@@ -79,16 +83,22 @@ pub enum TaskName {
     /// bimanual delta-pose + gripper actions through the 125 Hz IK stack.
     #[serde(rename = "single-pill-dispense")]
     SinglePillDispense,
+    /// SlipIntoBaggie (the paper's other ARX-5 hardware task, simulated): slide a paper slip
+    /// (a composite cloth) fully into a baggie barely wider than it without creasing it,
+    /// within 1200 steps of 0.1 s; 14-D bimanual delta-pose + gripper actions.
+    #[serde(rename = "slip-into-baggie")]
+    SlipIntoBaggie,
 }
 
 /// Every task name, in the order `--help` lists them.
-pub const TASKS: [TaskName; 6] = [
+pub const TASKS: [TaskName; 7] = [
     TaskName::PushTM,
     TaskName::PushTD,
     TaskName::GearInsertion,
     TaskName::FurnitureOneLeg,
     TaskName::Kitchen,
     TaskName::SinglePillDispense,
+    TaskName::SlipIntoBaggie,
 ];
 
 /// The environment of a task: one of the scene types, behind one [`Env`] implementation.
@@ -104,6 +114,8 @@ pub enum TaskEnv {
     Kitchen(Box<Kitchen>),
     /// SinglePillDispense.
     Pill(Box<SinglePillDispense>),
+    /// SlipIntoBaggie.
+    Baggie(Box<SlipIntoBaggie>),
 }
 
 impl TaskEnv {
@@ -139,6 +151,18 @@ impl TaskEnv {
         }
     }
 
+    /// The simulation of whichever scene this is (read-only), e.g. to render it.
+    pub fn data(&self) -> &olx_core::mj::Data {
+        match self {
+            Self::PushT(e) => e.data(),
+            Self::Gear(e) => e.data(),
+            Self::Furniture(e) => e.data(),
+            Self::Kitchen(e) => e.data(),
+            Self::Pill(e) => e.data(),
+            Self::Baggie(e) => e.data(),
+        }
+    }
+
     fn env(&self) -> &dyn Env {
         match self {
             Self::PushT(e) => e.as_ref(),
@@ -146,6 +170,7 @@ impl TaskEnv {
             Self::Furniture(e) => e.as_ref(),
             Self::Kitchen(e) => e.as_ref(),
             Self::Pill(e) => e.as_ref(),
+            Self::Baggie(e) => e.as_ref(),
         }
     }
 
@@ -156,6 +181,7 @@ impl TaskEnv {
             Self::Furniture(e) => e.as_mut(),
             Self::Kitchen(e) => e.as_mut(),
             Self::Pill(e) => e.as_mut(),
+            Self::Baggie(e) => e.as_mut(),
         }
     }
 }
@@ -218,6 +244,7 @@ impl TaskName {
             Self::FurnitureOneLeg => "furniture-one-leg",
             Self::Kitchen => "kitchen",
             Self::SinglePillDispense => "single-pill-dispense",
+            Self::SlipIntoBaggie => "slip-into-baggie",
         }
     }
 
@@ -231,6 +258,7 @@ impl TaskName {
             Self::FurnitureOneLeg => "FurnitureSimOneLeg",
             Self::Kitchen => "Kitchen",
             Self::SinglePillDispense => "SinglePillDispense",
+            Self::SlipIntoBaggie => "SlipIntoBaggie",
         }
     }
 
@@ -242,7 +270,8 @@ impl TaskName {
             Self::GearInsertion
             | Self::FurnitureOneLeg
             | Self::Kitchen
-            | Self::SinglePillDispense => None,
+            | Self::SinglePillDispense
+            | Self::SlipIntoBaggie => None,
         }
     }
 
@@ -258,7 +287,7 @@ impl TaskName {
             Self::PushTM | Self::PushTD => "overhead",
             Self::GearInsertion | Self::FurnitureOneLeg => "front",
             Self::Kitchen => "scene_cam",
-            Self::SinglePillDispense => "overhead",
+            Self::SinglePillDispense | Self::SlipIntoBaggie => "overhead",
         }
     }
 
@@ -356,6 +385,21 @@ impl TaskName {
                     config, model,
                 )?)))
             }
+            Self::SlipIntoBaggie => {
+                static MODEL: Shared = OnceLock::new();
+                let default = BaggieConfig::default();
+                let model = MODEL
+                    .get_or_init(|| baggie::load_model(&default.scene))
+                    .clone()?;
+                let config = BaggieConfig {
+                    images,
+                    max_steps: max_steps.unwrap_or(default.max_steps),
+                    ..default
+                };
+                Ok(TaskEnv::Baggie(Box::new(SlipIntoBaggie::with_model(
+                    config, model,
+                )?)))
+            }
         }
     }
 
@@ -372,6 +416,9 @@ impl TaskName {
     /// slots × 7 subtasks, 28). SinglePillDispense: `robot_state` (per arm the tool position,
     /// quaternion and gripper gap; 16) and `pill_state` (bottle tilt, pills dispensed, in the
     /// cap and in play, then each pill's position in the bottle frame; 4 + 3·24).
+    /// SlipIntoBaggie: `robot_state` (as SinglePillDispense's; 16) and `slip_state` (the
+    /// slip's largest bend, the fraction of it inside the baggie, then its 8 × 7 grid points
+    /// in the baggie frame; 2 + 3·56).
     pub fn obs_keys(self) -> Vec<ObsKey> {
         let key = |name, field, dim| ObsKey {
             name,
@@ -422,6 +469,13 @@ impl TaskName {
                     key("pill_state", ObsField::Privileged, 4 + 3 * pills),
                 ]
             }
+            Self::SlipIntoBaggie => {
+                let s = BaggieConfig::default().scene;
+                vec![
+                    key("robot_state", ObsField::Proprio, 16),
+                    key("slip_state", ObsField::Privileged, 2 + 3 * s.rows * s.cols),
+                ]
+            }
         }
     }
 
@@ -438,7 +492,7 @@ impl TaskName {
             Self::GearInsertion => 7,
             Self::FurnitureOneLeg => 10,
             Self::Kitchen => 9,
-            Self::SinglePillDispense => 14,
+            Self::SinglePillDispense | Self::SlipIntoBaggie => 14,
         }
     }
 
@@ -684,6 +738,13 @@ impl ExpertName {
                 )))
             }
             TaskName::SinglePillDispense => TaskExpert::PillMarkovian(Box::default()),
+            TaskName::SlipIntoBaggie if nm => {
+                TaskExpert::BaggieNonMarkovian(Box::new(NonMarkovianBaggieExpert::new(
+                    BaggieExpertConfig::default(),
+                    injections.parse::<BaggieInjections>(task)?,
+                )))
+            }
+            TaskName::SlipIntoBaggie => TaskExpert::BaggieMarkovian(Box::<BaggieExpert>::default()),
             TaskName::Kitchen => {
                 let model_error = |message: String| ExpertConfigError::Model { task, message };
                 let model = kitchen_model().map_err(|e| model_error(e.to_string()))?;
@@ -749,6 +810,10 @@ pub enum TaskExpert {
     PillMarkovian(Box<PillExpert>),
     /// The non-Markovian SinglePillDispense expert (latent shakes and pauses).
     PillNonMarkovian(Box<NonMarkovianPillExpert>),
+    /// The Markovian SlipIntoBaggie expert.
+    BaggieMarkovian(Box<BaggieExpert>),
+    /// The non-Markovian SlipIntoBaggie expert (latent shakes and pauses).
+    BaggieNonMarkovian(Box<NonMarkovianBaggieExpert>),
 }
 
 impl TaskExpert {
@@ -760,12 +825,14 @@ impl TaskExpert {
             | Self::GearMarkovian(_)
             | Self::OneLegMarkovian(_)
             | Self::Kitchen(_)
-            | Self::PillMarkovian(_) => serde_json::json!({}),
+            | Self::PillMarkovian(_)
+            | Self::BaggieMarkovian(_) => serde_json::json!({}),
             Self::PushNonMarkovian(e) => serde_json::to_value(e.config()).unwrap_or_default(),
             Self::GearNonMarkovian(e) => serde_json::to_value(e.config()).unwrap_or_default(),
             Self::OneLegNonMarkovian(e) => serde_json::to_value(e.config()).unwrap_or_default(),
             Self::KitchenNonMarkovian(e) => serde_json::to_value(e.config()).unwrap_or_default(),
             Self::PillNonMarkovian(e) => serde_json::to_value(e.injections()).unwrap_or_default(),
+            Self::BaggieNonMarkovian(e) => serde_json::to_value(e.injections()).unwrap_or_default(),
         }
     }
 
@@ -781,6 +848,8 @@ impl TaskExpert {
             Self::KitchenNonMarkovian(e) => e.as_ref(),
             Self::PillMarkovian(e) => e.as_ref(),
             Self::PillNonMarkovian(e) => e.as_ref(),
+            Self::BaggieMarkovian(e) => e.as_ref(),
+            Self::BaggieNonMarkovian(e) => e.as_ref(),
         }
     }
 
@@ -796,6 +865,8 @@ impl TaskExpert {
             Self::KitchenNonMarkovian(e) => e.as_mut(),
             Self::PillMarkovian(e) => e.as_mut(),
             Self::PillNonMarkovian(e) => e.as_mut(),
+            Self::BaggieMarkovian(e) => e.as_mut(),
+            Self::BaggieNonMarkovian(e) => e.as_mut(),
         }
     }
 }
@@ -847,7 +918,9 @@ mod tests {
                 let json = x.config_json();
                 match e {
                     ExpertName::Markovian => assert_eq!(json, serde_json::json!({})),
-                    ExpertName::NonMarkovian if t == TaskName::SinglePillDispense => {
+                    ExpertName::NonMarkovian
+                        if matches!(t, TaskName::SinglePillDispense | TaskName::SlipIntoBaggie) =>
+                    {
                         assert!(json.get("shake_probability").is_some(), "{json}")
                     }
                     ExpertName::NonMarkovian => assert!(json.get("sticky").is_some(), "{json}"),

@@ -21,6 +21,7 @@
 //!
 //! Still to come: Kitchen's non-Markovian variant, HG-DAgger corrections.
 
+pub mod baggie;
 pub mod demos;
 pub mod expert;
 pub mod furniture;

@@ -8,10 +8,10 @@
 //!   subtasks, a 4-subtask plan per episode) on `models/kitchen.xml`.
 //! - [`camera`]: image observations (feature `render`) shared by the scenes.
 //! - [`panda`]: the robot include and controller-error mapping the Panda scenes share.
-//! - [`arx5`]: the two ARX-5 arms (`models/arx5_bimanual.xml`) and the hardware control stack
-//!   (10 Hz delta-pose actions, 125 Hz interpolation, IK, joint PD with gravity compensation).
-//!
-//! Still to come: the ARX-5 bimanual scenes (`SinglePillDispense`, `SlipIntoBaggie`).
+//! - [`arx5`]: the two ARX-5 arms (`models/arx5_bimanual.xml`), the hardware control stack
+//!   (10 Hz delta-pose actions, 125 Hz interpolation, IK, joint PD with gravity compensation)
+//!   and the paper's two real-robot tasks on them: SinglePillDispense ([`arx5::pill`]) and
+//!   SlipIntoBaggie ([`arx5::baggie`], the slip a composite cloth).
 
 pub mod arx5;
 pub mod camera;

@@ -16,6 +16,10 @@
 //!    compensation (the bias forces of the arm and finger dofs added to `qfrc_applied` every
 //!    step; the ARX SDK also compensates gravity).
 //!
+//! The scenes on the stack: [`pill`] (SinglePillDispense, scene [`pill_scene`]) and [`baggie`]
+//! (SlipIntoBaggie, scene [`baggie_scene`]). Both hold their objects rigidly in the hands and
+//! observe [`PROPRIO_LEN`] robot values (per arm the tool pose and the gripper gap).
+//!
 //! ```
 //! use olx_tasks::arx5::{load_model, BimanualStack, Side, StackConfig};
 //! use olx_core::mj::Data;
@@ -41,8 +45,13 @@
 //! # Ok::<(), Box<dyn std::error::Error>>(())
 //! ```
 
+pub mod baggie;
+pub mod baggie_scene;
+mod hands;
 pub mod pill;
 pub mod pill_scene;
+
+pub use hands::{DEFAULT_CAMERAS, PROPRIO_LEN};
 
 use std::sync::Arc;
 
@@ -68,6 +77,9 @@ pub const ARX5_QD_MAX: [f64; 6] = {
     use std::f64::consts::PI;
     [PI, PI, PI, 2.0 * PI, 2.0 * PI, 2.0 * PI]
 };
+
+/// The ARX-5 home joint positions of each arm (joints 1–6, fingers 7–8; the Menagerie's).
+pub const HOME: [f64; 8] = [0.0, 0.251, 0.314, 0.0, 0.0, 0.0, 0.044, -0.044];
 
 /// Largest finger-pad gap (m): each finger slides 0–0.044 m.
 pub const MAX_GRIPPER_GAP: f64 = 0.088;

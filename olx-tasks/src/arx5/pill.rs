@@ -24,25 +24,19 @@
 
 use std::sync::Arc;
 
-use olx_core::control::nalgebra::{UnitQuaternion, Vector3};
-use olx_core::control::Pose;
+use olx_core::control::nalgebra::Vector3;
 use olx_core::env::{ArraySpec, Env, EnvError, EnvSpec, EnvState, Observation, Step};
-use olx_core::mj::{self, Data, JointId, Model};
+use olx_core::mj::{self, JointId, Model};
 use rand::{RngExt, SeedableRng};
 use rand_chacha::ChaCha8Rng;
 use serde::{Deserialize, Serialize};
 
+use super::hands::Hands;
+pub use super::hands::DEFAULT_CAMERAS;
 use super::pill_scene::{scene_xml, PillSceneConfig};
+pub use super::HOME;
 use super::{BimanualStack, Side, StackConfig};
-use crate::camera::CameraRig;
 pub use crate::camera::ImageObsConfig;
-use crate::panda::control_error;
-
-/// The cameras of [`ImageObsConfig`]'s default list: the two wrist cameras and the overhead.
-pub const DEFAULT_CAMERAS: [&str; 3] = ["left_wrist", "right_wrist", "overhead"];
-
-/// The ARX-5 home joint positions of each arm (joints 1–6, fingers 7–8; the Menagerie's).
-pub const HOME: [f64; 8] = [0.0, 0.251, 0.314, 0.0, 0.0, 0.0, 0.044, -0.044];
 
 /// Start of the bottle's tool centre point (m, world), before jitter.
 pub const BOTTLE_START: [f64; 3] = [0.30, -0.08, 0.25];
@@ -106,10 +100,7 @@ struct Counts {
 pub struct SinglePillDispense {
     config: PillDispenseConfig,
     spec: EnvSpec,
-    data: Data,
-    stack: BimanualStack,
-    cameras: Option<CameraRig>,
-    arm_joints: Vec<(JointId, f64)>,
+    hands: Hands,
     pills: Vec<JointId>,
     n_pills: usize,
     step: usize,
@@ -161,55 +152,29 @@ impl SinglePillDispense {
                 "righted_tilt must be > 0 and start_jitter ≥ 0".into(),
             ));
         }
-        let stack = BimanualStack::new(&model, config.stack.clone())
-            .map_err(control_error("PillDispenseConfig.stack"))?;
-        let mut arm_joints = Vec::new();
-        for side in Side::BOTH {
-            for (i, q) in HOME.iter().enumerate() {
-                arm_joints.push((
-                    model.joint(&format!("{}joint{}", side.prefix(), i + 1))?,
-                    *q,
-                ));
-            }
-        }
+        let hands = Hands::new(
+            &model,
+            config.stack.clone(),
+            config.images.as_ref(),
+            "PillDispenseConfig",
+        )?;
         let pills = (0..n)
             .map(|i| model.joint(&format!("pill{i}")))
             .collect::<Result<Vec<_>, _>>()?;
-        let cameras = match &config.images {
-            Some(im) => Some(CameraRig::from_config(
-                "PillDispenseConfig.images",
-                &model,
-                im,
-                &DEFAULT_CAMERAS,
-            )?),
-            None => None,
-        };
         let inf = f64::INFINITY;
-        let (dp, dr) = (config.max_delta[0], config.max_delta[1]);
-        let arm_low = [-dp, -dp, -dp, -dr, -dr, -dr, 0.0];
-        let arm_high = [dp, dp, dp, dr, dr, dr, super::MAX_GRIPPER_GAP];
         let mut spec = EnvSpec {
             name: "SinglePillDispense".into(),
-            action: ArraySpec::new(
-                "action",
-                [arm_low, arm_low].concat(),
-                [arm_high, arm_high].concat(),
-            )?,
+            action: Hands::action_spec(config.max_delta)?,
             observation: vec![
-                ArraySpec::unbounded("proprio", 16),
+                ArraySpec::unbounded("proprio", super::PROPRIO_LEN),
                 ArraySpec::new("privileged", vec![-inf; 4 + 3 * n], vec![inf; 4 + 3 * n])?,
             ],
             control_hz: config.stack.policy_hz,
             max_steps: config.max_steps,
         };
-        if let Some(rig) = &cameras {
-            spec.observation.extend(rig.specs());
-        }
+        spec.observation.extend(hands.image_specs());
         Ok(Self {
-            data: Data::new(&model)?,
-            stack,
-            cameras,
-            arm_joints,
+            hands,
             pills,
             n_pills: n,
             config,
@@ -226,8 +191,8 @@ impl SinglePillDispense {
     }
 
     /// The simulation (read-only).
-    pub fn data(&self) -> &Data {
-        &self.data
+    pub fn data(&self) -> &mj::Data {
+        &self.hands.data
     }
 
     /// Pills in play this episode.
@@ -235,28 +200,11 @@ impl SinglePillDispense {
         self.n_pills
     }
 
-    fn control(&mut self, action: &[f64]) -> Result<(), EnvError> {
-        self.stack
-            .command(&self.data, action)
-            .map_err(control_error("PillDispense action"))?;
-        self.stack
-            .run_period(&mut self.data)
-            .map_err(control_error("PillDispense stack"))?;
-        self.data.forward()?;
-        Ok(())
-    }
-
-    fn bottle_pose(&self) -> Result<Pose, EnvError> {
-        self.stack
-            .tcp_pose(&self.data, Side::Right)
-            .map_err(control_error("PillDispense"))
-    }
-
     fn pill_positions(&self) -> Result<Vec<Vector3<f64>>, EnvError> {
         self.pills[..self.n_pills]
             .iter()
             .map(|j| {
-                let q = self.data.joint_qpos(*j)?;
+                let q = self.hands.data.joint_qpos(*j)?;
                 Ok(Vector3::new(q[0], q[1], q[2]))
             })
             .collect()
@@ -264,13 +212,8 @@ impl SinglePillDispense {
 
     fn counts(&self) -> Result<Counts, EnvError> {
         let s = &self.config.scene;
-        let bottle = self.bottle_pose()?;
-        let (bp, br) = frame(&bottle)?;
-        let cap = self
-            .stack
-            .tcp_pose(&self.data, Side::Left)
-            .map_err(control_error("PillDispense"))?;
-        let (cp, cr) = frame(&cap)?;
+        let (bp, br) = self.hands.tool(Side::Right)?;
+        let (cp, cr) = self.hands.tool(Side::Left)?;
         let mut c = Counts {
             dispensed: 0,
             in_cap: 0,
@@ -306,7 +249,7 @@ impl SinglePillDispense {
     }
 
     fn tilt(&self) -> Result<f64, EnvError> {
-        let (_, r) = frame(&self.bottle_pose()?)?;
+        let (_, r) = self.hands.tool(Side::Right)?;
         Ok((r * Vector3::z()).z.clamp(-1.0, 1.0).acos())
     }
 
@@ -316,76 +259,25 @@ impl SinglePillDispense {
 
     /// The observation, given this state's pill counts and bottle tilt.
     fn observe_with(&self, c: Counts, tilt: f64) -> Result<Observation, EnvError> {
-        let mut proprio = Vec::with_capacity(16);
-        for side in Side::BOTH {
-            let p = self
-                .stack
-                .tcp_pose(&self.data, side)
-                .map_err(control_error("PillDispense"))?;
-            let mut q = p.quat;
-            if q[0] < 0.0 {
-                q.iter_mut().for_each(|v| *v = -*v);
-            }
-            proprio.extend_from_slice(&p.pos);
-            proprio.extend_from_slice(&q);
-            let p7 = self
-                .data
-                .joint_qpos(self.arm_joints[side as usize * 8 + 6].0)?[0];
-            let p8 = self
-                .data
-                .joint_qpos(self.arm_joints[side as usize * 8 + 7].0)?[0];
-            proprio.push(p7 - p8);
-        }
+        let proprio = self.hands.proprio()?;
         let mut privileged = vec![
             tilt,
             c.dispensed as f64,
             c.in_cap as f64,
             self.n_pills as f64,
         ];
-        let (bp, br) = frame(&self.bottle_pose()?)?;
+        let (bp, br) = self.hands.tool(Side::Right)?;
         for p in self.pill_positions()? {
             let local = br.inverse() * (p - bp);
             privileged.extend_from_slice(&[local.x, local.y, local.z]);
         }
         privileged.resize(4 + 3 * self.config.scene.pills, 0.0);
-        let images = match &self.cameras {
-            Some(rig) => rig.render(&self.data)?,
-            None => Vec::new(),
-        };
         Ok(Observation {
             proprio,
             privileged,
-            images,
+            images: self.hands.images()?,
         })
     }
-
-    /// Drives both hands to `targets` (tool positions, world) keeping their orientation.
-    fn drive_to(&mut self, targets: [[f64; 3]; 2], periods: usize) -> Result<(), EnvError> {
-        let starts = [
-            self.stack.target(Side::Left).0.pos,
-            self.stack.target(Side::Right).0.pos,
-        ];
-        let moves = periods.saturating_sub(4).max(1);
-        for k in 0..periods {
-            let mut a = [0.0; 14];
-            for (arm, (t, s)) in targets.iter().zip(starts).enumerate() {
-                if k < moves {
-                    for i in 0..3 {
-                        a[7 * arm + i] = (t[i] - s[i]) / moves as f64;
-                    }
-                }
-                a[7 * arm + 6] = GRIP_GAPS[arm];
-            }
-            self.control(&a)?;
-        }
-        Ok(())
-    }
-}
-
-/// A pose's position and rotation.
-fn frame(p: &Pose) -> Result<(Vector3<f64>, UnitQuaternion<f64>), EnvError> {
-    let f = control_error("PillDispense");
-    Ok((p.position().map_err(f)?, p.rotation().map_err(f)?))
 }
 
 impl Env for SinglePillDispense {
@@ -395,29 +287,24 @@ impl Env for SinglePillDispense {
 
     fn reset(&mut self, seed: u64) -> Result<Observation, EnvError> {
         let mut rng = ChaCha8Rng::seed_from_u64(seed);
-        self.data.reset()?;
-        for &(j, q) in &self.arm_joints {
-            self.data.set_joint_qpos(j, &[q])?;
-        }
+        self.hands.home()?;
         // Pills wait on the floor, away from the table, until placed.
         for (i, j) in self.pills.iter().enumerate() {
             let x = -0.8 - 0.02 * (i % 10) as f64;
             let y = 0.02 * (i / 10) as f64;
-            self.data
+            self.hands
+                .data
                 .set_joint_qpos(*j, &[x, y, -0.745, 1.0, 0.0, 0.0, 0.0])?;
         }
-        self.data.forward()?;
-        self.stack
-            .reset(&self.data)
-            .map_err(control_error("PillDispense"))?;
+        self.hands.start()?;
         let jitter = self.config.start_jitter;
         let mut jit = |p: [f64; 3]| p.map(|v| v + rng.random_range(-jitter..=jitter));
         let targets = [jit(CAP_START), jit(BOTTLE_START)];
-        self.drive_to(targets, 14)?;
+        self.hands.drive_to(targets, GRIP_GAPS, 14)?;
         // Fill the bottle: rings of six around its axis, from the bottom up.
         let s = self.config.scene.clone();
         self.n_pills = rng.random_range(self.config.min_pills..=s.pills);
-        let (bp, br) = frame(&self.bottle_pose()?)?;
+        let (bp, br) = self.hands.tool(Side::Right)?;
         let ring = s.bottle_radius - s.wall - s.pill_radius - 0.0015;
         let spin: f64 = rng.random_range(0.0..std::f64::consts::TAU);
         for i in 0..self.n_pills {
@@ -429,12 +316,13 @@ impl Env for SinglePillDispense {
                 -s.bottle_length / 2.0 + s.wall + s.pill_radius + 0.002 + 0.0095 * layer,
             );
             let p = bp + br * local;
-            self.data
+            self.hands
+                .data
                 .set_joint_qpos(self.pills[i], &[p.x, p.y, p.z, 1.0, 0.0, 0.0, 0.0])?;
         }
-        self.data.forward()?;
+        self.hands.data.forward()?;
         // Let them settle (the hands hold still).
-        self.drive_to(targets, 5)?;
+        self.hands.drive_to(targets, GRIP_GAPS, 5)?;
         self.step = 0;
         self.done = false;
         self.started = true;
@@ -450,7 +338,7 @@ impl Env for SinglePillDispense {
         }
         self.spec.action.check(action)?;
         let a = self.spec.action.clip(action);
-        self.control(&a)?;
+        self.hands.control(&a)?;
         self.step += 1;
         let c = self.counts()?;
         let tilt = self.tilt()?;
@@ -489,9 +377,9 @@ impl Env for SinglePillDispense {
             return Err(EnvError::NotReset);
         }
         let mut task = vec![self.n_pills as f64];
-        task.extend(self.stack.state());
+        task.extend(self.hands.stack.state());
         Ok(EnvState {
-            physics: self.data.snapshot()?,
+            physics: self.hands.data.snapshot()?,
             step: self.step,
             done: self.done,
             task,
@@ -512,12 +400,7 @@ impl Env for SinglePillDispense {
                 self.spec.max_steps
             )));
         }
-        self.data.restore(&state.physics)?;
-        self.data.forward()?;
-        self.data.restore(&state.physics)?;
-        self.stack
-            .set_state(&state.task[1..])
-            .map_err(control_error("PillDispense snapshot"))?;
+        self.hands.restore(&state.physics, &state.task[1..])?;
         self.n_pills = n as usize;
         self.step = state.step;
         self.done = state.done;

@@ -100,9 +100,9 @@ pub enum Command {
     /// Sweep policies × checkpoints × T_exec × episodes; write tables and plots.
     ///
     /// Keys: task, out, max_checkpoints, [sweep] (t_exec, episodes, n_envs, seed_base,
-    /// policy_seed, max_steps, batched, latency_steps, transition_ms, workers, threads, title,
-    /// [[sweep.policies]] name + checkpoints). A checkpoint may be a run's checkpoint
-    /// directory: its best kept checkpoints are evaluated.
+    /// policy_seed, max_steps, batched, latency_steps, transition_ms, feature_cache, workers,
+    /// threads, title, [[sweep.policies]] name + checkpoints). A checkpoint may be a run's
+    /// checkpoint directory: its best kept checkpoints are evaluated.
     Sweep(ConfigArgs),
     /// Evaluate one policy at a few execution horizons (a one-policy sweep).
     Eval(EvalArgs),

@@ -147,11 +147,12 @@ pub fn run_sweep(cfg: &SweepJobConfig) -> Result<SweepSummary, SweepJobError> {
         entry.checkpoints = expanded;
     }
     let task = cfg.task;
+    let cache = sc.feature_cache;
     Ok(sweep(
         &sc,
         &cfg.out,
         |_| task.make_env(),
-        |_, ckpt| load_policy(task, Path::new(ckpt)),
+        |_, ckpt| load_policy(task, Path::new(ckpt)).map(|p| p.feature_cache(cache)),
     )?)
 }
 

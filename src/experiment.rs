@@ -583,6 +583,7 @@ fn same_sweep(done: &SweepConfig, want: &SweepConfig) -> bool {
         && done.max_steps == want.max_steps
         && done.latency_steps == want.latency_steps
         && done.transition_ms == want.transition_ms
+        && done.feature_cache == want.feature_cache
 }
 
 fn point_dir(out: &Path, arm: &Arm, t_exec: usize) -> PathBuf {
@@ -885,6 +886,72 @@ fn percent(p: &HorizonPoint) -> String {
     )
 }
 
+/// The rates of every arm at every `T_exec` as a Markdown table in the layout of the paper's
+/// hardware table: one row per arm (named without its task), a group of `T_exec` columns per
+/// task, each cell the success rate with its 95% Wilson interval, the best nonzero rate of
+/// each task in bold. A cell without a point is `–`.
+pub fn rates_table_markdown(cfg: &ExperimentConfig, results: &[ArmResult]) -> String {
+    let tasks = &cfg.grid.tasks;
+    let t_exec = &cfg.sweep.t_exec;
+    let one_task = Grid {
+        tasks: tasks.first().copied().into_iter().collect(),
+        ..cfg.grid.clone()
+    };
+    // Rows: the arms' labels without the task, in the grid's order.
+    let mut rows: Vec<String> = Vec::new();
+    for r in results {
+        let label = r.arm.label(&one_task);
+        if !rows.contains(&label) {
+            rows.push(label);
+        }
+    }
+    let cell = |task: TaskName, row: &str, t: usize| {
+        results
+            .iter()
+            .find(|r| r.arm.task == task && r.arm.label(&one_task) == row)
+            .and_then(|r| r.points.iter().find(|p| p.t_exec == t))
+    };
+    let mut s = String::from("|");
+    let mut rule = String::from("|---|");
+    for task in tasks {
+        for t in t_exec {
+            let _ = write!(s, " {} T_exec={t} |", task.title());
+            rule.push_str("---|");
+        }
+    }
+    s = format!("| {s}\n{rule}\n");
+    for row in &rows {
+        let _ = write!(s, "| {row} |");
+        for &task in tasks {
+            let best = t_exec
+                .iter()
+                .flat_map(|&t| rows.iter().filter_map(move |r| cell(task, r, t)))
+                .map(|p| p.rate.rate())
+                .fold(f64::NEG_INFINITY, f64::max);
+            for &t in t_exec {
+                match cell(task, row, t) {
+                    Some(p) => {
+                        let text = format!(
+                            "{:.0}% [{:.1}, {:.1}]",
+                            100.0 * p.rate.rate(),
+                            100.0 * p.ci.low,
+                            100.0 * p.ci.high
+                        );
+                        if p.rate.rate() == best && best > 0.0 {
+                            let _ = write!(s, " **{text}** |");
+                        } else {
+                            let _ = write!(s, " {text} |");
+                        }
+                    }
+                    None => s.push_str(" – |"),
+                }
+            }
+        }
+        s.push('\n');
+    }
+    s
+}
+
 /// `RESULTS.md` of one experiment: per arm the rate at the shortest `T_exec`, the peak, the
 /// curve's shape and whether it agrees with the paper's.
 pub fn results_markdown(cfg: &ExperimentConfig, results: &[ArmResult]) -> String {
@@ -932,6 +999,14 @@ pub fn results_markdown(cfg: &ExperimentConfig, results: &[ArmResult]) -> String
             s,
             "\n{} of {judged} arms agree with the paper's shape.",
             judged - disagreements
+        );
+    }
+    if !results.is_empty() {
+        let _ = write!(
+            s,
+            "\nSuccess rate at every T_exec [95% Wilson interval], the best of each task in \
+             bold:\n\n{}",
+            rates_table_markdown(cfg, results)
         );
     }
     s
@@ -1109,6 +1184,50 @@ mod tests {
             ci: rate.wilson95(),
             rate,
         }
+    }
+
+    #[test]
+    fn the_rates_table_has_a_row_per_context_and_a_column_group_per_task() {
+        let mut cfg = ExperimentConfig::default();
+        cfg.grid.tasks = vec![TaskName::SinglePillDispense, TaskName::SlipIntoBaggie];
+        cfg.grid.experts = vec![ExpertName::NonMarkovian];
+        cfg.grid.t_o = vec![2, 8];
+        cfg.sweep.t_exec = vec![2, 4];
+        let results: Vec<ArmResult> = cfg
+            .arms()
+            .into_iter()
+            .enumerate()
+            .map(|(i, arm)| ArmResult {
+                id: arm.id(),
+                label: arm.label(&cfg.grid),
+                points: vec![point(2, 10 + i as u64, 20), point(4, 4, 20)],
+                shape: Shape::Flat,
+                peak: None,
+                expected: None,
+                arm,
+            })
+            .collect();
+        let table = rates_table_markdown(&cfg, &results);
+        let lines: Vec<&str> = table.lines().collect();
+        assert_eq!(lines.len(), 4, "{table}");
+        assert_eq!(
+            lines[0],
+            "| | SinglePillDispense T_exec=2 | SinglePillDispense T_exec=4 | \
+             SlipIntoBaggie T_exec=2 | SlipIntoBaggie T_exec=4 |"
+        );
+        // Arms in grid order: pill T_o 2 (10/20), pill T_o 8 (11/20), baggie 2 (12), 8 (13).
+        assert!(
+            lines[2].starts_with("| T_o=2 | 50% [29.9, 70.1] | 20% "),
+            "{}",
+            lines[2]
+        );
+        assert!(lines[3].starts_with("| T_o=8 | **55% "), "{}", lines[3]);
+        assert!(
+            lines[3].contains("| **65% [43.3, 81.9]** |"),
+            "{}",
+            lines[3]
+        );
+        assert!(results_markdown(&cfg, &results).contains(&table));
     }
 
     #[test]

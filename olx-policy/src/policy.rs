@@ -12,6 +12,11 @@
 //! batched encoder call appends them to the histories without running the denoiser, so a
 //! rollout costs one DDIM pass per chunk, not per step.
 //!
+//! The feature cache (the robot's "cache observation embeddings for future inference calls")
+//! can be switched off with [`Policy::set_feature_cache`]: the policy then keeps the raw frames
+//! and encodes all `T_o` of them at every prediction, as an uncached implementation would.
+//! Both give the same actions; the cache only saves encoder work.
+//!
 //! ```no_run
 //! use olx_policy::policy::{EnvObs, Policy};
 //! use olx_policy::train::mlp_denoiser::MlpDenoiserConfig;
@@ -127,6 +132,8 @@ pub struct Prediction {
 struct EnvHistory {
     long: VecDeque<Tensor>,
     short: VecDeque<Tensor>,
+    /// The raw frames, kept instead of features while the feature cache is off.
+    raw: VecDeque<EnvObs>,
 }
 
 /// A trained diffusion policy ready for batched rollouts (see the module doc).
@@ -138,6 +145,9 @@ pub struct Policy<C: ModelConfig> {
     n_exec: usize,
     rng: SeededRng,
     envs: Vec<EnvHistory>,
+    /// Whether per-frame features are cached (default) or every prediction re-encodes the
+    /// whole history.
+    feature_cache: bool,
     /// `(scale, offset)` of the low-dim normalizer, `(D_o,)` each, uploaded once at load.
     low_dim_norm: Option<(Tensor, Tensor)>,
     /// `(scale, offset)` of the action normalizer, `(D_a,)` each, uploaded once at load.
@@ -183,6 +193,7 @@ impl<C: ModelConfig> Policy<C> {
             device: device.clone(),
             rng: SeededRng::derived(0, "policy-noise"),
             envs: vec![EnvHistory::default()],
+            feature_cache: true,
         })
     }
 
@@ -231,6 +242,20 @@ impl<C: ModelConfig> Policy<C> {
     pub fn set_seed(&mut self, seed: u64) {
         self.rng = SeededRng::derived(seed, "policy-noise");
     }
+    /// Switches the per-frame feature cache on (the default) or off. Off, the policy keeps the
+    /// raw frames and encodes the whole `T_o`-frame history at every prediction (`T_o` times
+    /// the encoder work of a cached call); the actions are the same up to float rounding.
+    /// Forgets all histories, as [`Policy::reset`] does, keeping the number of environments.
+    pub fn set_feature_cache(&mut self, on: bool) {
+        self.feature_cache = on;
+        self.reset(self.envs.len());
+    }
+
+    /// Whether the per-frame feature cache is on.
+    pub fn feature_cache(&self) -> bool {
+        self.feature_cache
+    }
+
     /// Number of environments set by the last [`Policy::reset`].
     pub fn n_envs(&self) -> usize {
         self.envs.len()
@@ -286,6 +311,10 @@ impl<C: ModelConfig> Policy<C> {
         if obs.is_empty() {
             return Ok(());
         }
+        if !self.feature_cache {
+            self.append_raw(env_indices, obs);
+            return Ok(());
+        }
         let frames = self.frames(obs)?;
         let feats = self.model.encode_frames(&frames, false)?;
         self.append_history(env_indices, &feats)
@@ -309,10 +338,17 @@ impl<C: ModelConfig> Policy<C> {
             });
         }
         let extra = self.extra(obs)?;
-        let frames = self.frames(obs)?;
-        let feats = self.model.encode_frames(&frames, false)?;
-        self.append_history(env_indices, &feats)?;
-        let history = self.stack_history(env_indices)?;
+        let history = if self.feature_cache {
+            let frames = self.frames(obs)?;
+            let feats = self.model.encode_frames(&frames, false)?;
+            self.append_history(env_indices, &feats)?;
+            self.stack_history(env_indices)?
+        } else {
+            // Check the new frames before they join the histories.
+            self.frames(obs)?;
+            self.append_raw(env_indices, obs);
+            self.encode_raw_history(env_indices)?
+        };
         let cond = self.model.condition(&history, extra.as_ref(), false)?;
         let (t, da) = (self.horizon(), self.model.action_dim());
         let noise = self.rng.randn(&[b, t, da], &self.device)?;
@@ -487,6 +523,42 @@ impl<C: ModelConfig> Policy<C> {
             }
         }
         Ok(())
+    }
+
+    /// Appends `obs[j]` to environment `env_indices[j]`'s raw-frame history (uncached mode),
+    /// padding a fresh history with `T_o` copies.
+    fn append_raw(&mut self, env_indices: &[usize], obs: &[EnvObs]) {
+        let t_o = self.n_obs_steps();
+        for (&i, o) in env_indices.iter().zip(obs) {
+            let raw = &mut self.envs[i].raw;
+            if raw.is_empty() {
+                raw.extend(std::iter::repeat_n(o.clone(), t_o));
+            } else {
+                raw.push_back(o.clone());
+                while raw.len() > t_o {
+                    raw.pop_front();
+                }
+            }
+        }
+    }
+
+    /// Encodes the whole raw history of `env_indices` in one batched encoder call into
+    /// `(B, T_o, F)` / `(B, T_s, F_s)` (uncached mode).
+    fn encode_raw_history(&self, env_indices: &[usize]) -> Result<FrameFeatures> {
+        let b = env_indices.len();
+        let t_o = self.n_obs_steps();
+        let t_s = self.model.n_short_steps().min(t_o);
+        let all: Vec<EnvObs> = env_indices
+            .iter()
+            .flat_map(|&i| self.envs[i].raw.iter().cloned())
+            .collect();
+        let feats = self.model.encode_frames(&self.frames(&all)?, false)?;
+        let long = feats.long.reshape((b, t_o, ()))?;
+        let short = match feats.short {
+            Some(s) => Some(s.reshape((b, t_o, ()))?.narrow(1, t_o - t_s, t_s)?),
+            None => None,
+        };
+        Ok(FrameFeatures { long, short })
     }
 
     /// Stacks the histories of `env_indices` into `(B, T_o, F)` / `(B, T_s, F_s)` with one

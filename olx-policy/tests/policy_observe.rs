@@ -1,6 +1,7 @@
 //! `Policy::observe_subset`: a history built by observing frames (no denoiser) equals one built
 //! by predictions on the same frames, for the MLP test denoiser and a double-encoder U-Net;
-//! padding after `reset_env`; typed errors on bad queries.
+//! padding after `reset_env`; typed errors on bad queries; the same chunks with the feature
+//! cache switched off.
 
 use std::path::{Path, PathBuf};
 
@@ -99,6 +100,53 @@ fn observed_equals_predicted<C: ModelConfig>(ckpt: &Path, n: usize) {
         pa.full.env(0),
         "env 0's history must come from the observed frames"
     );
+}
+
+/// The same frames through a cached and an uncached policy (observations and predictions
+/// interleaved, env 1 joining late): the same chunks up to float rounding.
+fn uncached_equals_cached<C: ModelConfig>(ckpt: &Path) {
+    let mut cached = Policy::<C>::load(ckpt).unwrap();
+    let mut uncached = Policy::<C>::load(ckpt).unwrap();
+    cached.reset(3);
+    uncached.reset(3);
+    uncached.set_feature_cache(false);
+    assert!(cached.feature_cache() && !uncached.feature_cache());
+    assert_eq!(uncached.n_envs(), 3);
+    for k in 0..7 {
+        let envs: Vec<usize> = if k < 3 { vec![0, 2] } else { vec![0, 1, 2] };
+        let obs: Vec<EnvObs> = envs.iter().map(|&e| frame(e, k)).collect();
+        if k % 3 == 2 {
+            cached.set_seed(k as u64);
+            uncached.set_seed(k as u64);
+            let a = cached.predict_subset(&envs, &obs).unwrap().full;
+            let b = uncached.predict_subset(&envs, &obs).unwrap().full;
+            assert_eq!((a.n_envs, a.steps), (b.n_envs, b.steps));
+            let worst = a
+                .data
+                .iter()
+                .zip(&b.data)
+                .map(|(x, y)| (x - y).abs())
+                .fold(0.0f32, f32::max);
+            assert!(
+                worst < 1e-4,
+                "step {k}: cached and uncached differ by {worst}"
+            );
+        } else {
+            cached.observe_subset(&envs, &obs).unwrap();
+            uncached.observe_subset(&envs, &obs).unwrap();
+        }
+    }
+    // A bad frame is refused before it joins the uncached history.
+    let bad = vec![EnvObs::low_dim(vec![0.0; 5])];
+    assert!(uncached.predict_subset(&[0], &bad).is_err());
+}
+
+#[test]
+fn switching_the_feature_cache_off_gives_the_same_chunks() {
+    let dir = tempfile::tempdir().unwrap();
+    uncached_equals_cached::<MlpDenoiserConfig>(&mlp_checkpoint(dir.path()));
+    let dir = tempfile::tempdir().unwrap();
+    uncached_equals_cached::<NetConfig>(&net_checkpoint(dir.path()));
 }
 
 #[test]

@@ -451,6 +451,13 @@ impl<C: ModelConfig> DiffusionAdapter<C> {
         self
     }
 
+    /// Switches the wrapped policy's feature cache (see
+    /// `olx_policy::policy::Policy::set_feature_cache`); on by default.
+    pub fn feature_cache(mut self, on: bool) -> Self {
+        self.policy.set_feature_cache(on);
+        self
+    }
+
     /// The wrapped policy.
     pub fn policy(&self) -> &Policy<C> {
         &self.policy

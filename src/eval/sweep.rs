@@ -46,6 +46,11 @@ pub struct SweepConfig {
     pub latency_steps: usize,
     /// Chunk-transition interpolation in ms (default off); see [`RolloutConfig::transition_ms`].
     pub transition_ms: Option<f64>,
+    /// Cache each frame's encoder features for the later predictions of its history (default
+    /// `true`, as on the robot); `false` re-encodes the whole `T_o`-frame history at every
+    /// prediction (`olx_policy::policy::Policy::set_feature_cache`). The actions agree up to
+    /// float rounding; only the encoder work differs.
+    pub feature_cache: bool,
     /// Rayon threads for stepping; `None` (default) uses the global pool, or with
     /// `workers > 1` a share of the cores per worker. Results do not depend on it.
     pub threads: Option<usize>,
@@ -77,6 +82,7 @@ impl Default for SweepConfig {
             batched: true,
             latency_steps: 0,
             transition_ms: None,
+            feature_cache: true,
             threads: None,
             workers: None,
             title: "success horizon".to_string(),

@@ -1,14 +1,17 @@
-//! Records one Push-T episode of the Markovian scripted expert as an animated GIF.
+//! Records one episode of a scripted expert as an animated GIF, on any task.
 //!
 //! ```text
-//! cargo run --release --example rollout_gif -- [--variant m|d] [--seed N] [--size PX]
-//!     [--camera NAME] [--fps HZ] [--out PATH] [--still PATH]
+//! cargo run --release --example rollout_gif -- [--task NAME] [--expert markovian|non_markovian]
+//!     [--variant m|d] [--seed N] [--size PX] [--camera NAME] [--fps HZ] [--out PATH]
+//!     [--still PATH]
 //! ```
-//! Defaults: variant `m`, seed 0, 128x128, camera `overhead`, 10 fps (the control rate, so
-//! the GIF plays in real time), output `results/videos/pusht_<variant>_seed<N>.gif`.
-//! `--still` also writes the last frame as PNG. One frame is rendered at reset and one after
-//! every control step, by a renderer of its own (the env stays state-only). The GL backend
-//! follows `OLX_GL=egl|osmesa`.
+//! Defaults: task `pusht-m` (`--variant m|d` is short for `--task pusht-m|pusht-d`), the
+//! Markovian expert, seed 0, 128x128, the task's video camera (`overhead` for Push-T and the
+//! ARX-5 scenes, `front` for the Panda scenes, `scene_cam` for Kitchen), 10 fps, output
+//! `results/videos/<task>_<expert>_seed<N>.gif`. The fps defaults to the task's control rate,
+//! so the GIF plays in real time. `--still` also writes the last frame as PNG. One frame is
+//! rendered at reset and one after every control step, by a renderer of its own (the env
+//! stays state-only). The GL backend follows `OLX_GL=egl|osmesa`.
 
 #[cfg(feature = "render")]
 fn main() {
@@ -26,27 +29,30 @@ fn main() {
 
 #[cfg(feature = "render")]
 struct Args {
-    variant: olx::tasks::pusht::Variant,
+    task: olx::catalog::TaskName,
+    expert: olx::catalog::ExpertName,
     seed: u64,
     size: u32,
-    camera: String,
+    camera: Option<String>,
     fps: Option<f64>,
     out: Option<std::path::PathBuf>,
     still: Option<std::path::PathBuf>,
 }
 
 #[cfg(feature = "render")]
-const USAGE: &str = "usage: rollout_gif [--variant m|d] [--seed N] [--size PX] [--camera NAME] \
-                     [--fps HZ] [--out PATH] [--still PATH]";
+const USAGE: &str = "usage: rollout_gif [--task NAME] [--expert markovian|non_markovian] \
+                     [--variant m|d] [--seed N] [--size PX] [--camera NAME] [--fps HZ] \
+                     [--out PATH] [--still PATH]";
 
 #[cfg(feature = "render")]
 fn parse_args() -> Result<Args, String> {
-    use olx::tasks::pusht::Variant;
+    use olx::catalog::{ExpertName, TaskName};
     let mut args = Args {
-        variant: Variant::M,
+        task: TaskName::PushTM,
+        expert: ExpertName::Markovian,
         seed: 0,
         size: 128,
-        camera: "overhead".into(),
+        camera: None,
         fps: None,
         out: None,
         still: None,
@@ -55,16 +61,18 @@ fn parse_args() -> Result<Args, String> {
     while let Some(a) = it.next() {
         let mut value = |name: &str| it.next().ok_or_else(|| format!("{name} needs a value"));
         match a.as_str() {
+            "--task" => args.task = value("--task")?.parse().map_err(|e| format!("{e}"))?,
+            "--expert" => args.expert = value("--expert")?.parse().map_err(|e| format!("{e}"))?,
             "--variant" => {
-                args.variant = match value("--variant")?.to_ascii_lowercase().as_str() {
-                    "m" => Variant::M,
-                    "d" => Variant::D,
+                args.task = match value("--variant")?.to_ascii_lowercase().as_str() {
+                    "m" => TaskName::PushTM,
+                    "d" => TaskName::PushTD,
                     other => return Err(format!("--variant must be m or d, got {other:?}")),
                 }
             }
             "--seed" => args.seed = parse(&value("--seed")?, "--seed")?,
             "--size" => args.size = parse(&value("--size")?, "--size")?,
-            "--camera" => args.camera = value("--camera")?,
+            "--camera" => args.camera = Some(value("--camera")?),
             "--fps" => args.fps = Some(parse(&value("--fps")?, "--fps")?),
             "--out" => args.out = Some(value("--out")?.into()),
             "--still" => args.still = Some(value("--still")?.into()),
@@ -88,47 +96,45 @@ fn run() -> Result<(), Box<dyn std::error::Error>> {
     use olx::core::env::{Env, Observation};
     use olx::core::render::Renderer;
     use olx::experts::expert::Expert;
-    use olx::experts::pusht::MarkovianPushExpert;
-    use olx::tasks::pusht::{self, PushT, PushTConfig, Variant};
     use olx::video::GifWriter;
 
     let args = parse_args()?;
-    let tag = match args.variant {
-        Variant::M => "m",
-        Variant::D => "d",
-    };
     let out = args.out.clone().unwrap_or_else(|| {
-        std::path::Path::new(env!("CARGO_MANIFEST_DIR"))
-            .join(format!("results/videos/pusht_{tag}_seed{}.gif", args.seed))
+        std::path::Path::new(env!("CARGO_MANIFEST_DIR")).join(format!(
+            "results/videos/{}_{}_seed{}.gif",
+            args.task, args.expert, args.seed
+        ))
     });
 
-    let model = pusht::load_model()?;
-    let config = PushTConfig::of(args.variant);
-    let mut env = PushT::with_model(config.clone(), model.clone())?;
-    let mut expert = MarkovianPushExpert::new(config);
-    let camera = model.camera(&args.camera)?;
+    let mut env = args.task.make_env()?;
+    let mut expert = args.expert.make_with(args.task, &Default::default())?;
+    let model = env.data().model().clone();
+    let camera_name = args
+        .camera
+        .clone()
+        .unwrap_or_else(|| args.task.video_camera().to_string());
+    let camera = model.camera(&camera_name)?;
     let mut renderer = Renderer::new(&model, args.size, args.size)?;
     let fps = args.fps.unwrap_or(env.spec().control_hz);
     let mut gif = GifWriter::new(args.size, args.size, fps)?;
 
     let started = std::time::Instant::now();
     expert.reset(args.seed);
-    // The Markovian expert looks at the current and the previous observation only.
+    // The expert sees the episode's whole history, as in demo generation.
     let mut history: Vec<Observation> = vec![env.reset(args.seed)?];
     let mut frame = renderer.render_rgb(env.data(), camera)?;
     gif.push(&frame)?;
-    let (success, steps, failure) = loop {
+    let mut steps = 0;
+    let (success, failure) = loop {
         let action = expert.act(&history);
         let step = env.step(&action)?;
+        steps += 1;
         frame = renderer.render_rgb(env.data(), camera)?;
         gif.push(&frame)?;
         if step.done {
-            break (step.success, env.steps(), step.failure);
+            break (step.success, step.failure);
         }
         history.push(step.obs);
-        if history.len() > 2 {
-            history.remove(0);
-        }
     };
     let frames = gif.frames();
     if let Some(parent) = out.parent() {
@@ -139,18 +145,18 @@ fn run() -> Result<(), Box<dyn std::error::Error>> {
         frame.save_png(still)?;
     }
     println!(
-        "PushT-{:?} seed {}: {} after {steps} steps{}; {frames} frames {}x{} from {:?} at {fps} fps \
-         in {:.2} s ({})",
-        args.variant,
+        "{} ({} expert) seed {}: {} after {steps} steps{}; {frames} frames {}x{} from {:?} at \
+         {fps} fps in {:.2} s ({})",
+        args.task.title(),
+        args.expert,
         args.seed,
         if success { "success" } else { "no success" },
         failure.map(|f| format!(" ({f})")).unwrap_or_default(),
         args.size,
         args.size,
-        args.camera,
+        camera_name,
         started.elapsed().as_secs_f64(),
-        renderer.gl_info().renderer,
+        out.display()
     );
-    println!("wrote {}", out.display());
     Ok(())
 }

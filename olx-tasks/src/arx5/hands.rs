@@ -51,7 +51,12 @@ impl Hands {
             }
         }
         let cameras = match images {
-            Some(im) => Some(CameraRig::from_config(what, model, im, &DEFAULT_CAMERAS)?),
+            Some(im) => Some(CameraRig::from_config(
+                &format!("{what}.images"),
+                model,
+                im,
+                &DEFAULT_CAMERAS,
+            )?),
             None => None,
         };
         Ok(Self {

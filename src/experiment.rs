@@ -198,6 +198,10 @@ pub struct ExperimentConfig {
     pub train: TrainJobConfig,
     /// Policies trained at once (default one per core, see `QuickstartConfig::train_jobs`).
     pub train_jobs: Option<usize>,
+    /// Sweep points (arm, `T_exec`) evaluated at once, each on its own thread with a share of
+    /// the cores for stepping (default one per core). The results do not depend on it: every
+    /// point resets its environments from the same seeds and its policy from `policy_seed`.
+    pub sweep_jobs: Option<usize>,
     /// Checkpoints evaluated per arm, best validation DDIM MSE first (default 1; the paper: 5).
     pub max_checkpoints: usize,
     /// The sweep of every arm (`policies` and `title` are filled in). Default: the quick
@@ -219,6 +223,7 @@ impl Default for ExperimentConfig {
             non_markovian: BTreeMap::new(),
             train: q.train,
             train_jobs: None,
+            sweep_jobs: None,
             max_checkpoints: 1,
             sweep: q.sweep,
             expect: Vec::new(),
@@ -413,6 +418,9 @@ impl ExperimentConfig {
         if self.sweep.t_exec.is_empty() {
             return bad("sweep.t_exec", "must list at least one T_exec".into());
         }
+        if self.sweep_jobs == Some(0) {
+            return bad("sweep_jobs", "must be at least 1".into());
+        }
         Ok(())
     }
 
@@ -586,6 +594,48 @@ fn same_sweep(done: &SweepConfig, want: &SweepConfig) -> bool {
         && done.feature_cache == want.feature_cache
 }
 
+/// Runs `f` on every item, `jobs` items at a time on threads of their own, and returns the
+/// results in the items' order, or the first error (the other threads stop taking items).
+fn run_concurrently<T: Sync, R: Send>(
+    items: &[T],
+    jobs: usize,
+    f: impl Fn(&T) -> Result<R, ExperimentError> + Sync,
+) -> Result<Vec<R>, ExperimentError> {
+    use std::sync::atomic::{AtomicBool, AtomicUsize, Ordering};
+    if jobs <= 1 {
+        return items.iter().map(f).collect();
+    }
+    let (next, failed) = (AtomicUsize::new(0), AtomicBool::new(false));
+    let work = || {
+        let mut done = Vec::new();
+        while !failed.load(Ordering::Relaxed) {
+            let i = next.fetch_add(1, Ordering::Relaxed);
+            let Some(item) = items.get(i) else { break };
+            match f(item) {
+                Ok(r) => done.push((i, r)),
+                Err(e) => {
+                    failed.store(true, Ordering::Relaxed);
+                    return Err(e);
+                }
+            }
+        }
+        Ok(done)
+    };
+    let results: Vec<Result<Vec<(usize, R)>, ExperimentError>> = std::thread::scope(|scope| {
+        let handles: Vec<_> = (0..jobs).map(|_| scope.spawn(work)).collect();
+        handles
+            .into_iter()
+            .map(|h| h.join().unwrap_or_else(|p| std::panic::resume_unwind(p)))
+            .collect()
+    });
+    let mut all = Vec::new();
+    for r in results {
+        all.extend(r?);
+    }
+    all.sort_by_key(|(i, _)| *i);
+    Ok(all.into_iter().map(|(_, r)| r).collect())
+}
+
 fn point_dir(out: &Path, arm: &Arm, t_exec: usize) -> PathBuf {
     out.join("points")
         .join(arm.id())
@@ -716,8 +766,8 @@ pub fn run_experiment(cfg: &ExperimentConfig) -> Result<ExperimentReport, Experi
         );
     }
 
-    // Sweep points: each (arm, T_exec) not yet finished.
-    let mut swept = Vec::new();
+    // Sweep points: each (arm, T_exec) not yet finished, `sweep_jobs` at a time.
+    let mut pending = Vec::new();
     for a in &arms {
         let id = a.id();
         for &t_exec in &cfg.sweep.t_exec {
@@ -732,33 +782,45 @@ pub fn run_experiment(cfg: &ExperimentConfig) -> Result<ExperimentReport, Experi
                 }],
                 ..cfg.sweep.clone()
             };
-            if finished_point(&dir, &want) {
-                continue;
+            if !finished_point(&dir, &want) {
+                pending.push((*a, t_exec, dir, want));
             }
-            let t = Instant::now();
-            let s = run_sweep(&SweepJobConfig {
-                task: a.task,
-                out: dir,
-                max_checkpoints: cfg.max_checkpoints,
-                sweep: want,
-            })
-            .map_err(|source| ExperimentError::Sweep {
-                arm: id.clone(),
-                source: Box::new(source),
-            })?;
-            let p = s.points.first();
-            eprintln!(
-                "[{}] {id} T_exec {t_exec}: {} in {:.1} s",
-                cfg.name,
-                p.map_or("no episodes".into(), |p| format!(
-                    "{}/{}",
-                    p.rate.successes, p.rate.n
-                )),
-                t.elapsed().as_secs_f64()
-            );
-            swept.push(format!("{id}/texec{t_exec}"));
         }
     }
+    let cores = std::thread::available_parallelism().map_or(1, |n| n.get());
+    let jobs = cfg.sweep_jobs.unwrap_or(cores).min(pending.len()).max(1);
+    let run_point = |(a, t_exec, dir, want): &(Arm, usize, PathBuf, SweepConfig)| {
+        let id = a.id();
+        let mut want = want.clone();
+        if jobs > 1 {
+            // One worker per point, a share of the cores for its stepping.
+            want.workers = Some(1);
+            want.threads = Some(want.threads.unwrap_or((cores / jobs).max(1)));
+        }
+        let t = Instant::now();
+        let s = run_sweep(&SweepJobConfig {
+            task: a.task,
+            out: dir.clone(),
+            max_checkpoints: cfg.max_checkpoints,
+            sweep: want,
+        })
+        .map_err(|source| ExperimentError::Sweep {
+            arm: id.clone(),
+            source: Box::new(source),
+        })?;
+        let p = s.points.first();
+        eprintln!(
+            "[{}] {id} T_exec {t_exec}: {} in {:.1} s",
+            cfg.name,
+            p.map_or("no episodes".into(), |p| format!(
+                "{}/{}",
+                p.rate.successes, p.rate.n
+            )),
+            t.elapsed().as_secs_f64()
+        );
+        Ok(format!("{id}/texec{t_exec}"))
+    };
+    let swept = run_concurrently(&pending, jobs, run_point)?;
 
     let (results, files) = write_tables(cfg, &arms)?;
     let report = ExperimentReport {
@@ -1228,6 +1290,36 @@ mod tests {
             lines[3]
         );
         assert!(results_markdown(&cfg, &results).contains(&table));
+    }
+
+    #[test]
+    fn concurrent_points_keep_their_order_and_the_first_error_stops_the_rest() {
+        let items: Vec<u64> = (0..20).collect();
+        let square = |x: &u64| -> Result<u64, ExperimentError> {
+            std::thread::sleep(std::time::Duration::from_millis(20 - x));
+            Ok(x * x)
+        };
+        let one = run_concurrently(&items, 1, square).unwrap();
+        assert_eq!(run_concurrently(&items, 3, square).unwrap(), one);
+        assert_eq!(one[7], 49);
+        let calls = std::sync::atomic::AtomicUsize::new(0);
+        let fail_at_5 = |x: &u64| -> Result<u64, ExperimentError> {
+            calls.fetch_add(1, std::sync::atomic::Ordering::Relaxed);
+            if *x == 5 {
+                return Err(ExperimentError::InvalidConfig {
+                    field: "x",
+                    reason: "five".into(),
+                });
+            }
+            std::thread::sleep(std::time::Duration::from_millis(5));
+            Ok(*x)
+        };
+        let err = run_concurrently(&items, 2, fail_at_5).unwrap_err();
+        assert!(err.to_string().contains("five"), "{err}");
+        assert!(
+            calls.into_inner() < items.len(),
+            "the other thread stops taking items"
+        );
     }
 
     #[test]

@@ -50,9 +50,22 @@ fn toy(out: &Path) -> ExperimentConfig {
 fn a_grid_runs_once_and_resumes_only_what_is_missing() {
     let dir = tempfile::tempdir().unwrap();
     let cfg = toy(dir.path());
-    let r = run_experiment(&cfg).unwrap();
+    let r = run_experiment(&ExperimentConfig {
+        sweep_jobs: Some(3),
+        ..cfg.clone()
+    })
+    .unwrap();
     assert_eq!(r.trained.len(), 2);
-    assert_eq!(r.swept.len(), 4);
+    // Three points at a time, reported in the grid's order.
+    assert_eq!(
+        r.swept,
+        [
+            "pusht-m_markovian_d2_to2_s0/texec2",
+            "pusht-m_markovian_d2_to2_s0/texec4",
+            "pusht-m_markovian_d3_to2_s0/texec2",
+            "pusht-m_markovian_d3_to2_s0/texec4"
+        ]
+    );
     // One store for both arms, as large as the larger.
     assert_eq!(r.demos.len(), 1);
     assert_eq!(r.demos[0].episodes, 3);
@@ -113,6 +126,10 @@ fn a_bad_grid_is_named_before_anything_is_written() {
     cfg.grid.demos = vec![];
     let e = run_experiment(&cfg).unwrap_err();
     assert!(e.to_string().contains("grid.demos"), "{e}");
+    let mut cfg = toy(&dir.path().join("never"));
+    cfg.sweep_jobs = Some(0);
+    let e = run_experiment(&cfg).unwrap_err();
+    assert!(e.to_string().contains("sweep_jobs"), "{e}");
     assert!(!dir.path().join("never").exists());
 }
 

@@ -182,7 +182,13 @@ impl<C: ModelConfig> Policy<C> {
             Some(n) => Some(norm_tensors(n, device)?),
             None => None,
         };
-        let action_norm = norm_tensors(&meta.normalization.action, device)?;
+        // Actions the demos never varied come out as their constant (`unnormalize_actions`).
+        let (scale, offset) = meta.normalization.action.unnormalize_actions();
+        let d = scale.len();
+        let action_norm = (
+            Tensor::from_slice(&scale, d, device)?,
+            Tensor::from_slice(&offset, d, device)?,
+        );
         Ok(Self {
             low_dim_norm,
             action_norm,

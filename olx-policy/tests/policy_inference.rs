@@ -215,3 +215,45 @@ fn chunk_shape_and_input_errors() {
     assert!(matches!(p.reset_env(2), Err(PolicyError::EnvIndex { .. })));
     assert!(p.act_subset(&[], &[]).unwrap().data.is_empty());
 }
+
+#[test]
+fn an_action_the_demos_never_vary_comes_out_as_its_constant() {
+    // The reach task with its second action dimension held at 0.25: after one epoch the
+    // network is far from exact, yet that dimension of every predicted action is 0.25.
+    let mut eps = reach_task(4, 12, 1);
+    for e in &mut eps {
+        for a in e.action.chunks_mut(2) {
+            a[1] = 0.25;
+        }
+    }
+    let src = InMemoryEpisodes::new(eps, 2, 2, T_O, H, 3).unwrap();
+    let mut m = MlpDenoiserConfig::small(T_O, H, 2, 2);
+    m.hidden = 32;
+    let mut c = TrainConfig::laptop();
+    c.num_epochs = 1;
+    c.batch_size = 8;
+    c.progress = false;
+    let dir = tempfile::tempdir().unwrap();
+    let mut t = Trainer::new(m, c, &src, dir.path(), Device::Cpu).unwrap();
+    let ckpt = t.train(&src, None, None).unwrap().latest;
+    let mut policy = Policy::<MlpDenoiserConfig>::load(&ckpt).unwrap();
+    assert_eq!(
+        policy.normalization().action.constant,
+        vec![None, Some(0.25)]
+    );
+    policy.reset(2);
+    let chunk = policy
+        .act(&[EnvObs::low_dim(frame(0)), EnvObs::low_dim(frame(3))])
+        .unwrap();
+    for e in 0..2 {
+        for k in 0..chunk.steps {
+            let a = chunk.action(e, k);
+            assert!((a[1] - 0.25).abs() < 1e-4, "env {e}, step {k}: {a:?}");
+        }
+    }
+    // The other dimension still comes from the network.
+    assert!(chunk
+        .data
+        .chunks(2)
+        .any(|a| (a[0] - chunk.data[0]).abs() > 1e-6));
+}

@@ -140,6 +140,34 @@ fn min_max_maps_to_unit_range_and_constants_to_zero() {
 }
 
 #[test]
+fn an_action_that_never_varies_unnormalizes_to_its_constant() {
+    // Dimension 1 is 5 throughout: normalized to 0 with a unit scale (the training targets
+    // are diffusion_policy's), recorded as constant, and held at 5 when actions come out.
+    let n = MinMax::fit(&[0.0, 5.0, 2.0, 5.0, 4.0, 5.0], 2).unwrap();
+    assert_eq!(n.constant, vec![None, Some(5.0)]);
+    assert_eq!((n.scale[1], n.offset[1]), (1.0, -5.0));
+    let (scale, offset) = n.unnormalize_actions();
+    assert_eq!((scale[0], offset[0]), (n.scale[0], n.offset[0]));
+    // A network output 0.5 off there: an observation-style inverse gives 5.5, the action
+    // inverse 5.000025.
+    let off = (0.5 - offset[1]) / scale[1];
+    assert!((off - 5.0).abs() < 1e-4, "{off}");
+    assert!((((0.5 - n.offset[1]) / n.scale[1]) - 5.5).abs() < 1e-6);
+    // Normalizers saved before constants were recorded unnormalize as before.
+    let old = MinMax {
+        constant: Vec::new(),
+        ..n.clone()
+    };
+    assert_eq!(
+        old.unnormalize_actions(),
+        (old.scale.clone(), old.offset.clone())
+    );
+    let json = serde_json::to_string(&old).unwrap();
+    assert!(!json.contains("constant"), "{json}");
+    assert_eq!(serde_json::from_str::<MinMax>(&json).unwrap(), old);
+}
+
+#[test]
 fn trainer_rejects_tiny_or_changed_datasets() {
     let dir = tempfile::tempdir().unwrap();
     let eps = olx_policy::train::toy::reach_task(1, 4, 1);

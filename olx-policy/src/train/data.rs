@@ -12,14 +12,23 @@ use crate::error::{PolicyError, Result};
 
 /// Per-dimension affine min–max normalization to `[−1, 1]` (diffusion_policy "limits" mode):
 /// `x_n = x·scale + offset`. Dimensions whose range is below `1e-4` map to 0 (`scale = 1`,
-/// `offset = −min`).
+/// `offset = −min`) and are recorded in [`MinMax::constant`], so that a policy can output
+/// their value instead of unnormalizing its network's output there
+/// ([`MinMax::unnormalize_actions`]).
 #[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
 pub struct MinMax {
     /// Per-dimension scale.
     pub scale: Vec<f32>,
     /// Per-dimension offset.
     pub offset: Vec<f32>,
+    /// Per dimension, the value of a dimension that never varied in the fitted data (`None`
+    /// for the others); empty when unknown (normalizers saved before it was recorded).
+    #[serde(default, skip_serializing_if = "Vec::is_empty")]
+    pub constant: Vec<Option<f32>>,
 }
+
+/// Ranges below this count as constant dimensions (diffusion_policy's `range_eps`).
+const CONSTANT_RANGE: f32 = 1e-4;
 
 impl MinMax {
     /// Fits on rows of `dim` values (`data.len()` a multiple of `dim`). Errors on empty data,
@@ -46,17 +55,52 @@ impl MinMax {
             }
         }
         let (mut scale, mut offset) = (vec![0.0; dim], vec![0.0; dim]);
+        let mut constant = vec![None; dim];
         for j in 0..dim {
             let range = hi[j] - lo[j];
-            if range < 1e-4 {
+            if range < CONSTANT_RANGE {
                 scale[j] = 1.0;
                 offset[j] = -lo[j];
+                constant[j] = Some(lo[j]);
             } else {
                 scale[j] = 2.0 / range;
                 offset[j] = -1.0 - scale[j] * lo[j];
             }
         }
-        Ok(Self { scale, offset })
+        Ok(Self {
+            scale,
+            offset,
+            constant,
+        })
+    }
+
+    /// The constants of the dimensions whose fitted bounds `min`, `max` are less than `1e-4`
+    /// apart ([`MinMax::constant`]).
+    pub fn with_constants(mut self, min: &[f32], max: &[f32]) -> Self {
+        self.constant = min
+            .iter()
+            .zip(max)
+            .map(|(lo, hi)| (hi - lo < CONSTANT_RANGE).then_some(*lo))
+            .collect();
+        self
+    }
+
+    /// The `(scale, offset)` that unnormalizes actions: [`MinMax::scale`] and
+    /// [`MinMax::offset`], except that a constant dimension gets `(2·10⁴, −2·10⁴·c)`, so its
+    /// action is its constant `c` (within 5·10⁻⁵ for a network output in `[−1, 1]`). With
+    /// diffusion_policy's unit scale a network's error there would come out in raw units: a
+    /// scripted expert that never moves an arm gives policies that move it by centimetres.
+    pub fn unnormalize_actions(&self) -> (Vec<f32>, Vec<f32>) {
+        let held = 2.0 / CONSTANT_RANGE;
+        let mut scale = self.scale.clone();
+        let mut offset = self.offset.clone();
+        for (j, c) in self.constant.iter().enumerate().take(scale.len()) {
+            if let Some(c) = c {
+                scale[j] = held;
+                offset[j] = -held * c;
+            }
+        }
+        (scale, offset)
     }
 
     /// The identity map for `dim` dimensions.
@@ -64,6 +108,7 @@ impl MinMax {
         Self {
             scale: vec![1.0; dim],
             offset: vec![0.0; dim],
+            constant: Vec::new(),
         }
     }
 

@@ -144,14 +144,19 @@ fn key_min_max(
         step_len,
     };
     match norm.get(key) {
-        Some(FieldNormalizer::MinMax { scale, offset, .. })
-            if !scale.is_empty() && step_len % scale.len() == 0 =>
-        {
+        Some(FieldNormalizer::MinMax {
+            scale,
+            offset,
+            min,
+            max,
+        }) if !scale.is_empty() && step_len % scale.len() == 0 => {
             let reps = step_len / scale.len();
             Ok(MinMax {
                 scale: scale.repeat(reps),
                 offset: offset.repeat(reps),
-            })
+                constant: Vec::new(),
+            }
+            .with_constants(&min.repeat(reps), &max.repeat(reps)))
         }
         Some(FieldNormalizer::MinMax { scale, .. }) => Err(shape_err(scale.len())),
         _ => Err(shape_err(0)),
@@ -162,10 +167,18 @@ fn concat(parts: Vec<MinMax>) -> MinMax {
     let mut out = MinMax {
         scale: Vec::new(),
         offset: Vec::new(),
+        constant: Vec::new(),
     };
     for p in parts {
+        let n = p.scale.len();
         out.scale.extend(p.scale);
         out.offset.extend(p.offset);
+        out.constant.extend(
+            p.constant
+                .into_iter()
+                .chain(std::iter::repeat(None))
+                .take(n),
+        );
     }
     out
 }

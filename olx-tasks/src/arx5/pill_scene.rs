@@ -104,7 +104,7 @@ pub fn scene_xml(cfg: &PillSceneConfig) -> Result<String, String> {
     // Pyramidal friction cones and impratio 1: the Menagerie's elliptic cones with impratio 10
     // keep grasps from slipping, but here the held objects are part of the hands, and with the
     // pills settled in the bottle the pyramidal cones step about 3.5x faster
-    // (`cargo run --release --example bench_pill`).
+    // (`cargo run --release --example bench_bimanual`).
     let option = "cone=\"elliptic\" impratio=\"10\"";
     if !xml.contains(option) {
         return Err(format!("arx5_bimanual.xml has no `{option}`"));

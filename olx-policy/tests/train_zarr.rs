@@ -239,3 +239,48 @@ fn tiny_diffusion_net_trains_from_zarr_and_acts() {
     assert_eq!(chunk.data.len(), 2 * 4 * 2);
     assert!(chunk.data.iter().all(|v| v.is_finite()), "{:?}", chunk.data);
 }
+
+#[test]
+fn a_constant_action_dimension_is_recorded_from_the_store() {
+    // Action dimension 1 is 0.5 in every step of every episode; dimension 0 varies.
+    let dir = tempfile::tempdir().unwrap();
+    let schema = Schema::builder()
+        .low_dim("pos", 2)
+        .action("action", 2)
+        .build()
+        .unwrap();
+    let mut store = EpisodeStore::create(dir.path().join("c.zarr"), schema.clone()).unwrap();
+    for e in 0..3 {
+        let mut b = Episode::builder(&schema);
+        for t in 0..10 {
+            let x = 0.1 * t as f32 + e as f32;
+            b.push_f32("pos", &[x, 1.0]).unwrap();
+            b.push_f32("action", &[0.05 * x, 0.5]).unwrap();
+        }
+        let ep = b
+            .meta(EpisodeMeta {
+                seed: e,
+                success: true,
+                ..Default::default()
+            })
+            .build()
+            .unwrap();
+        store.append_episode(&ep).unwrap();
+    }
+    let buffer = Arc::new(store.load().unwrap());
+    let src = SequenceSource::new(
+        buffer,
+        SamplerConfig::authors(H, T_O),
+        SourceKeys::low_dim(&["pos"]),
+        None,
+    )
+    .unwrap();
+    let norm = src.normalization().unwrap();
+    assert_eq!(norm.action.constant, vec![None, Some(0.5)]);
+    // The observation's constant second coordinate is recorded too (policies only hold
+    // actions); its training normalization keeps diffusion_policy's unit scale.
+    let ld = norm.low_dim.unwrap();
+    assert_eq!(ld.constant, vec![None, Some(1.0)]);
+    assert_eq!(ld.scale[1], 1.0);
+    assert_eq!(norm.action.scale[1], 1.0);
+}

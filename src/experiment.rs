@@ -982,14 +982,20 @@ pub fn rates_table_markdown(cfg: &ExperimentConfig, results: &[ArmResult]) -> St
         }
     }
     s = format!("| {s}\n{rule}\n");
-    for row in &rows {
-        let _ = write!(s, "| {row} |");
-        for &task in tasks {
-            let best = t_exec
+    // The best rate of each task, over all its rows and T_exec.
+    let best: Vec<f64> = tasks
+        .iter()
+        .map(|&task| {
+            t_exec
                 .iter()
                 .flat_map(|&t| rows.iter().filter_map(move |r| cell(task, r, t)))
                 .map(|p| p.rate.rate())
-                .fold(f64::NEG_INFINITY, f64::max);
+                .fold(f64::NEG_INFINITY, f64::max)
+        })
+        .collect();
+    for row in &rows {
+        let _ = write!(s, "| {row} |");
+        for (&task, &best) in tasks.iter().zip(&best) {
             for &t in t_exec {
                 match cell(task, row, t) {
                     Some(p) => {

@@ -23,10 +23,9 @@
 //! and it *pauses* (holds still) a latent number of steps at a latent depth. An observation
 //! does not tell how much of either is left.
 
-use crate::expert::{latent_rng, Expert};
+use crate::expert::{latent_rng, Expert, ShakePauseDraw, ShakesAndPause};
 use olx_core::control::nalgebra::{Quaternion, UnitQuaternion, Vector3};
 use olx_core::env::Observation;
-use rand::RngExt;
 use serde::{Deserialize, Serialize};
 
 /// Tuning of the baggie experts (TOML table; every field has a default).
@@ -288,12 +287,8 @@ const BAGGIE_STREAM: u64 = 0x6261_6767; // "bagg"
 pub struct NonMarkovianBaggieExpert {
     rules: BaggieExpert,
     injections: BaggieInjections,
-    /// Latent: shake steps left, and the step counter within the shake.
-    shake_left: u32,
-    shake_step: u32,
-    /// Latent: the depth below the entry height (m) at which to pause, and pause steps left.
-    pause_at: f64,
-    pause_left: u32,
+    /// Latent: the shake steps and the pause (at a depth below the entry height) left.
+    latent: ShakesAndPause,
 }
 
 impl NonMarkovianBaggieExpert {
@@ -302,10 +297,7 @@ impl NonMarkovianBaggieExpert {
         Self {
             rules: BaggieExpert::new(rules),
             injections,
-            shake_left: 0,
-            shake_step: 0,
-            pause_at: f64::INFINITY,
-            pause_left: 0,
+            latent: ShakesAndPause::none(),
         }
     }
 
@@ -324,43 +316,33 @@ impl Expert for NonMarkovianBaggieExpert {
         let v = view(c, obs);
         let ph = phase(c, &v);
         let depth = c.bag_depth + c.entry_height - v.bottom;
-        if ph != BaggiePhase::Done && self.pause_left > 0 && depth >= self.pause_at {
-            self.pause_left -= 1;
+        if ph != BaggiePhase::Done && self.latent.pause(depth) {
             return action(c, &v, BaggiePhase::Done);
         }
-        if ph == BaggiePhase::Insert && self.shake_left > 0 {
-            self.shake_left -= 1;
-            let half = (self.shake_step / self.injections.shake_steps.max(1)) % 2;
-            self.shake_step += 1;
-            let a = self.injections.shake_amplitude;
-            let side = if half == 0 { a } else { -a };
-            // Shake in place: sideways only, no descent, no re-centring.
-            let mut out = action(c, &v, BaggiePhase::Done);
-            let d = v.bag_rot * Vector3::new(side, 0.0, 0.0);
-            out[7..10].copy_from_slice(d.as_slice());
-            return out;
+        if ph == BaggiePhase::Insert {
+            if let Some(side) = self.latent.shake(self.injections.shake_amplitude) {
+                // Shake in place: sideways only, no descent, no re-centring.
+                let mut out = action(c, &v, BaggiePhase::Done);
+                let d = v.bag_rot * Vector3::new(side, 0.0, 0.0);
+                out[7..10].copy_from_slice(d.as_slice());
+                return out;
+            }
         }
         action(c, &v, ph)
     }
 
     fn reset(&mut self, seed: u64) {
-        let mut rng = latent_rng(seed, BAGGIE_STREAM);
         let i = &self.injections;
-        self.shake_left = if rng.random::<f64>() < i.shake_probability {
-            let [lo, hi] = i.shake_half_periods;
-            // An even number of half-periods returns the slip to where the shake began.
-            2 * rng.random_range(lo.min(hi).div_ceil(2)..=hi.max(lo) / 2) * i.shake_steps
-        } else {
-            0
-        };
-        self.shake_step = 0;
-        if rng.random::<f64>() < i.pause_probability {
-            let [lo, hi] = i.pause_steps;
-            self.pause_left = rng.random_range(lo.min(hi)..=hi.max(lo));
-            self.pause_at = rng.random_range(-0.04..0.06);
-        } else {
-            self.pause_left = 0;
-            self.pause_at = f64::INFINITY;
-        }
+        self.latent = ShakesAndPause::draw(
+            &mut latent_rng(seed, BAGGIE_STREAM),
+            &ShakePauseDraw {
+                shake_probability: i.shake_probability,
+                shake_half_periods: i.shake_half_periods,
+                shake_steps: i.shake_steps,
+                pause_probability: i.pause_probability,
+                pause_steps: i.pause_steps,
+                pause_at: -0.04..0.06,
+            },
+        );
     }
 }

@@ -2,7 +2,7 @@
 //! randomness from a seed.
 
 use olx_core::env::Observation;
-use rand::SeedableRng;
+use rand::{RngExt, SeedableRng};
 use rand_chacha::ChaCha8Rng;
 
 /// A scripted expert: maps the observation history of an episode to the next action.
@@ -81,5 +81,85 @@ mod tests {
         assert_ne!(a, b);
         let mut again = latent_rng(3, 0x6e6d);
         assert_eq!(b, again.random::<u64>());
+    }
+}
+
+/// The latent counts of the ARX-5 experts' injections (the pill and baggie experts): a number
+/// of shake steps, and one pause of a number of steps once a progress measure reaches a
+/// threshold, all drawn per episode and invisible in the observations.
+#[derive(Debug, Clone, PartialEq)]
+pub(crate) struct ShakesAndPause {
+    /// Shake steps left, and steps shaken so far.
+    shake_left: u32,
+    shake_step: u32,
+    /// Steps per half-period of the shake.
+    shake_steps: u32,
+    /// The progress at which to pause, and pause steps left.
+    pause_at: f64,
+    pause_left: u32,
+}
+
+/// How [`ShakesAndPause::draw`] draws the counts.
+pub(crate) struct ShakePauseDraw {
+    pub shake_probability: f64,
+    pub shake_half_periods: [u32; 2],
+    pub shake_steps: u32,
+    pub pause_probability: f64,
+    pub pause_steps: [u32; 2],
+    /// Where along the progress measure the pause may start.
+    pub pause_at: std::ops::Range<f64>,
+}
+
+impl ShakesAndPause {
+    /// No shake, no pause.
+    pub(crate) fn none() -> Self {
+        Self {
+            shake_left: 0,
+            shake_step: 0,
+            shake_steps: 1,
+            pause_at: f64::INFINITY,
+            pause_left: 0,
+        }
+    }
+
+    /// Draws an episode's counts from `rng`: whether to shake and an even number of
+    /// half-periods (so a shake ends where it began), then whether to pause, for how long and
+    /// where.
+    pub(crate) fn draw(rng: &mut ChaCha8Rng, d: &ShakePauseDraw) -> Self {
+        let mut s = Self::none();
+        s.shake_steps = d.shake_steps.max(1);
+        if rng.random::<f64>() < d.shake_probability {
+            let [lo, hi] = d.shake_half_periods;
+            s.shake_left =
+                2 * rng.random_range(lo.min(hi).div_ceil(2)..=hi.max(lo) / 2) * d.shake_steps;
+        }
+        if rng.random::<f64>() < d.pause_probability {
+            let [lo, hi] = d.pause_steps;
+            s.pause_left = rng.random_range(lo.min(hi)..=hi.max(lo));
+            s.pause_at = rng.random_range(d.pause_at.clone());
+        }
+        s
+    }
+
+    /// Whether to hold this step, at `progress`: uses one pause step when the pause is due.
+    pub(crate) fn pause(&mut self, progress: f64) -> bool {
+        if self.pause_left > 0 && progress >= self.pause_at {
+            self.pause_left -= 1;
+            true
+        } else {
+            false
+        }
+    }
+
+    /// This step's shake offset (`±amplitude`, alternating every half-period), or `None` when
+    /// the shake is over; uses one shake step.
+    pub(crate) fn shake(&mut self, amplitude: f64) -> Option<f64> {
+        if self.shake_left == 0 {
+            return None;
+        }
+        self.shake_left -= 1;
+        let half = (self.shake_step / self.shake_steps) % 2;
+        self.shake_step += 1;
+        Some(if half == 0 { amplitude } else { -amplitude })
     }
 }

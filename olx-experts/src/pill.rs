@@ -16,10 +16,9 @@
 //! (holds everything) a latent number of steps at a latent tilt. An observation does not tell
 //! how much of either is left.
 
-use crate::expert::{latent_rng, Expert};
+use crate::expert::{latent_rng, Expert, ShakePauseDraw, ShakesAndPause};
 use olx_core::control::nalgebra::{UnitQuaternion, Vector3};
 use olx_core::env::Observation;
-use rand::RngExt;
 use serde::{Deserialize, Serialize};
 
 /// Tuning of the pill experts (TOML table; every field has a default).
@@ -238,12 +237,8 @@ const PILL_STREAM: u64 = 0x7069_6c6c; // "pill"
 pub struct NonMarkovianPillExpert {
     rules: PillExpert,
     injections: PillInjections,
-    /// Latent: shake steps left, and the step counter within the shake.
-    shake_left: u32,
-    shake_step: u32,
-    /// Latent: the tilt at which to pause, and pause steps left.
-    pause_at: f64,
-    pause_left: u32,
+    /// Latent: the shake steps and the pause (at a tilt) left.
+    latent: ShakesAndPause,
 }
 
 impl NonMarkovianPillExpert {
@@ -257,10 +252,7 @@ impl NonMarkovianPillExpert {
         Self {
             rules: PillExpert::new(rules),
             injections,
-            shake_left: 0,
-            shake_step: 0,
-            pause_at: f64::INFINITY,
-            pause_left: 0,
+            latent: ShakesAndPause::none(),
         }
     }
 }
@@ -274,43 +266,31 @@ impl Expert for NonMarkovianPillExpert {
         let v = view(obs);
         let ph = phase(c, &v);
         let pouring = matches!(ph, PillPhase::PourFast | PillPhase::PourSlow);
-        if pouring && self.pause_left > 0 && v.tilt >= self.pause_at {
-            self.pause_left -= 1;
+        if pouring && self.latent.pause(v.tilt) {
             // Hold: the cap still follows, the bottle does not turn.
             return action(c, &v, PillPhase::Done, 0.0);
         }
-        if ph == PillPhase::PourSlow && self.shake_left > 0 {
-            self.shake_left -= 1;
-            let half = (self.shake_step / self.injections.shake_steps.max(1)) % 2;
-            self.shake_step += 1;
-            let roll = if half == 0 {
-                self.injections.shake_amplitude
-            } else {
-                -self.injections.shake_amplitude
-            };
-            return action(c, &v, PillPhase::Done, roll);
+        if ph == PillPhase::PourSlow {
+            if let Some(roll) = self.latent.shake(self.injections.shake_amplitude) {
+                return action(c, &v, PillPhase::Done, roll);
+            }
         }
         action(c, &v, ph, 0.0)
     }
 
     fn reset(&mut self, seed: u64) {
-        let mut rng = latent_rng(seed, PILL_STREAM);
         let i = &self.injections;
-        self.shake_left = if rng.random::<f64>() < i.shake_probability {
-            let [lo, hi] = i.shake_half_periods;
-            // An even number of half-periods returns the bottle to where the shake began.
-            2 * rng.random_range(lo.min(hi).div_ceil(2)..=hi.max(lo) / 2) * i.shake_steps
-        } else {
-            0
-        };
-        self.shake_step = 0;
-        if rng.random::<f64>() < i.pause_probability {
-            let [lo, hi] = i.pause_steps;
-            self.pause_left = rng.random_range(lo.min(hi)..=hi.max(lo));
-            self.pause_at = rng.random_range(0.3..self.rules.config.fast_until + 0.3);
-        } else {
-            self.pause_left = 0;
-            self.pause_at = f64::INFINITY;
-        }
+        // An even number of half-periods returns the bottle to where the shake began.
+        self.latent = ShakesAndPause::draw(
+            &mut latent_rng(seed, PILL_STREAM),
+            &ShakePauseDraw {
+                shake_probability: i.shake_probability,
+                shake_half_periods: i.shake_half_periods,
+                shake_steps: i.shake_steps,
+                pause_probability: i.pause_probability,
+                pause_steps: i.pause_steps,
+                pause_at: 0.3..self.rules.config.fast_until + 0.3,
+            },
+        );
     }
 }

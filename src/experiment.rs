@@ -8,8 +8,10 @@
 //!   (`demos/<task>_<expert>.zarr`); an arm with fewer trains on the first of them
 //!   (`max_train_episodes`). A store made with other settings is regenerated.
 //! - **training**: `runs/<arm>/`, finished when `runs/<arm>/train.json` (the run's report,
-//!   written last) exists. An unfinished run starts over, and so does every run of a store
-//!   made anew; a run that starts over drops the arm's sweep points.
+//!   written last) exists. An unfinished run continues from its last checkpoint when that
+//!   was written with the same settings (and ends as the uninterrupted run would have,
+//!   [`crate::training::TrainJobConfig::resume`]); otherwise it starts over, and so does
+//!   every run of a store made anew. A run that starts over drops the arm's sweep points.
 //! - **sweep points**: each (arm, `T_exec`) is its own sweep of the arm's best
 //!   `max_checkpoints` checkpoints into `points/<arm>/texec<T>/`, finished when its
 //!   `summary.json` exists and was made with the same episodes, seeds and time limit.
@@ -719,13 +721,6 @@ pub fn run_experiment(cfg: &ExperimentConfig) -> Result<ExperimentReport, Experi
                 }
             }
         }
-        // A new policy: its old run and sweep points go.
-        let points = cfg.out.join("points").join(&id);
-        for dir in [&run, &points] {
-            if dir.exists() {
-                std::fs::remove_dir_all(dir).map_err(io_err(dir))?;
-            }
-        }
         let mut net = cfg.train.net.clone();
         net.double_encoder = if a.double_encoder {
             Some(net.double_encoder.unwrap_or_default())
@@ -737,14 +732,38 @@ pub fn run_experiment(cfg: &ExperimentConfig) -> Result<ExperimentReport, Experi
         let mut tc = TrainJobConfig {
             task: a.task,
             dataset: store_of[&a.store_name()].clone(),
-            out: run,
+            out: run.clone(),
             t_o: a.t_o,
             max_train_episodes: Some(a.demos),
             net,
             train,
+            resume: true,
             ..cfg.train.clone()
         };
         tc.obs_keys = Some(tc.obs_keys_for(a.expert));
+        // An interrupted run of these settings continues; any other old run of the arm, and
+        // its sweep points, go.
+        let resumable = !fresh.contains(&a.store_name())
+            && crate::training::resumable_run(&tc)
+                .map_err(|source| ExperimentError::Train {
+                    arm: id.clone(),
+                    source: Box::new(source),
+                })?
+                .is_some();
+        let points = cfg.out.join("points").join(&id);
+        let stale: &[&PathBuf] = if resumable {
+            &[&points]
+        } else {
+            &[&run, &points]
+        };
+        for dir in stale {
+            if dir.exists() {
+                std::fs::remove_dir_all(dir).map_err(io_err(dir))?;
+            }
+        }
+        if resumable {
+            eprintln!("[{}] {id}: continuing its interrupted training", cfg.name);
+        }
         jobs.push((id, tc));
     }
     let trained: Vec<String> = jobs.iter().map(|(id, _)| id.clone()).collect();

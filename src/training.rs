@@ -93,6 +93,12 @@ pub struct TrainJobConfig {
     /// optimizer and schedule (`olx_policy::train::Trainer::warm_start`); the store must hold
     /// the checkpoint's keys.
     pub init_from: Option<PathBuf>,
+    /// Continue an interrupted run (default `false`): when `<out>/checkpoints/latest` was
+    /// written by a run of this same config (network, training settings, dataset hash and keys),
+    /// training resumes from it and ends exactly as the uninterrupted run would have
+    /// (`olx_policy::train::Trainer::resume`); otherwise it starts afresh. A finished run is
+    /// then not redone. See [`resumable_run`].
+    pub resume: bool,
     /// The network.
     pub net: NetSettings,
     /// The training loop (default the laptop preset, [`TrainConfig::laptop`]).
@@ -113,6 +119,7 @@ impl Default for TrainJobConfig {
             split_seed: 42,
             obs_keys: None,
             init_from: None,
+            resume: false,
             net: NetSettings::default(),
             train: TrainConfig::laptop(),
         }
@@ -260,54 +267,118 @@ pub fn train_policy_with_progress(
     train(cfg, Some(bar))
 }
 
+/// The run `cfg` would continue: `<out>/checkpoints/latest` when it was written by a run of
+/// this same config (the same network, training settings, dataset hash and keys), else `None`
+/// (no checkpoint, or one of another config). Used by [`train_policy`] when `cfg.resume` is
+/// set; ignores `cfg.resume` itself.
+///
+/// Errors: those of [`train_policy`] before training starts (a bad config, an unreadable
+/// store or `init_from` checkpoint).
+pub fn resumable_run(cfg: &TrainJobConfig) -> Result<Option<PathBuf>, TrainJobError> {
+    let job = Prepared::new(cfg)?;
+    job.resumable(cfg)
+}
+
+/// A training job's sources and configs, as [`train_policy`] builds them.
+struct Prepared {
+    train: SequenceSource,
+    val: SequenceSource,
+    net: NetConfig,
+    tc: TrainConfig,
+}
+
+impl Prepared {
+    fn new(cfg: &TrainJobConfig) -> Result<Self, TrainJobError> {
+        cfg.validate()?;
+        let horizon = cfg.t_o + cfg.t_p - 1;
+        let keys = SourceKeys {
+            low_dim: cfg.input_keys(),
+            action: cfg.task.action_key().to_string(),
+            ..SourceKeys::default()
+        };
+        let split = SplitConfig {
+            val_ratio: cfg.val_ratio,
+            seed: cfg.split_seed,
+            max_train_episodes: cfg.max_train_episodes,
+        };
+        let (train, val) = SequenceSource::open_split(
+            &cfg.dataset,
+            SamplerConfig::authors(horizon, cfg.t_o),
+            keys,
+            &split,
+        )
+        .map_err(|source| TrainJobError::Dataset {
+            path: cfg.dataset.clone(),
+            source,
+        })?;
+        let net = cfg.net_config(train.low_dim_dim(), train.action_dim());
+        let mut tc = cfg.train.clone();
+        if let Some(steps) = cfg.steps {
+            let windows = train.len();
+            let per_epoch = if tc.drop_last {
+                windows / tc.batch_size.max(1)
+            } else {
+                windows.div_ceil(tc.batch_size.max(1))
+            };
+            if per_epoch == 0 {
+                return Err(TrainJobError::InvalidConfig {
+                    field: "train.batch_size",
+                    value: tc.batch_size.to_string(),
+                    reason: "larger than the number of training windows",
+                });
+            }
+            tc.num_epochs = (steps as usize).div_ceil(per_epoch).max(1);
+        }
+        Ok(Self {
+            train,
+            val,
+            net,
+            tc,
+        })
+    }
+
+    fn resumable(&self, cfg: &TrainJobConfig) -> Result<Option<PathBuf>, TrainJobError> {
+        let latest = cfg.out.join("checkpoints").join(LATEST);
+        let Ok(meta) = olx_policy::checkpoint::read_meta::<NetConfig>(&latest) else {
+            return Ok(None);
+        };
+        // A fine-tune's network is its initial checkpoint's.
+        let model = match &cfg.init_from {
+            Some(init) => olx_policy::checkpoint::read_meta::<NetConfig>(init)?.model,
+            None => self.net.clone(),
+        };
+        let same = meta.model == model
+            && meta.train == self.tc
+            && meta.dataset_hash == self.train.dataset_hash()
+            && meta.inputs == self.train.source_keys();
+        Ok(same.then_some(latest))
+    }
+}
+
 fn train(
     cfg: &TrainJobConfig,
     bar: Option<indicatif::ProgressBar>,
 ) -> Result<TrainJobReport, TrainJobError> {
-    cfg.validate()?;
     let started = Instant::now();
-    let horizon = cfg.t_o + cfg.t_p - 1;
-    let keys = SourceKeys {
-        low_dim: cfg.input_keys(),
-        action: cfg.task.action_key().to_string(),
-        ..SourceKeys::default()
+    let job = Prepared::new(cfg)?;
+    let resume_from = if cfg.resume {
+        job.resumable(cfg)?
+    } else {
+        None
     };
-    let split = SplitConfig {
-        val_ratio: cfg.val_ratio,
-        seed: cfg.split_seed,
-        max_train_episodes: cfg.max_train_episodes,
-    };
-    let (train, val) = SequenceSource::open_split(
-        &cfg.dataset,
-        SamplerConfig::authors(horizon, cfg.t_o),
-        keys,
-        &split,
-    )
-    .map_err(|source| TrainJobError::Dataset {
-        path: cfg.dataset.clone(),
-        source,
-    })?;
-    let net = cfg.net_config(train.low_dim_dim(), train.action_dim());
-    let mut tc = cfg.train.clone();
+    let Prepared {
+        train,
+        val,
+        net,
+        tc,
+    } = job;
     let windows = train.len();
-    if let Some(steps) = cfg.steps {
-        let per_epoch = if tc.drop_last {
-            windows / tc.batch_size.max(1)
-        } else {
-            windows.div_ceil(tc.batch_size.max(1))
-        };
-        if per_epoch == 0 {
-            return Err(TrainJobError::InvalidConfig {
-                field: "train.batch_size",
-                value: tc.batch_size.to_string(),
-                reason: "larger than the number of training windows",
-            });
+    let mut trainer = match (&resume_from, &cfg.init_from) {
+        (Some(latest), _) => Trainer::<NetConfig>::resume(latest, &train, &cfg.out, Device::Cpu)?,
+        (None, Some(ckpt)) => {
+            Trainer::<NetConfig>::warm_start(ckpt, tc, &train, &cfg.out, Device::Cpu)?
         }
-        tc.num_epochs = (steps as usize).div_ceil(per_epoch).max(1);
-    }
-    let mut trainer = match &cfg.init_from {
-        Some(ckpt) => Trainer::<NetConfig>::warm_start(ckpt, tc, &train, &cfg.out, Device::Cpu)?,
-        None => Trainer::new(net, tc, &train, &cfg.out, Device::Cpu)?,
+        (None, None) => Trainer::new(net, tc, &train, &cfg.out, Device::Cpu)?,
     };
     if let Some(bar) = bar {
         trainer.set_progress_bar(bar);

@@ -109,6 +109,22 @@ fn a_grid_runs_once_and_resumes_only_what_is_missing() {
     assert!(third.trained.is_empty());
     assert_eq!(third.swept, ["pusht-m_markovian_d3_to2_s0/texec4"]);
     assert_eq!(third.arms, r.arms);
+    // A run interrupted before its report continues from its last checkpoint (here the final
+    // one, so nothing is trained again) and its points are swept again.
+    let arm = dir.path().join("runs/pusht-m_markovian_d3_to2_s0");
+    let model = arm.join("checkpoints/latest/model.safetensors");
+    let written = || std::fs::metadata(&model).unwrap().modified().unwrap();
+    let before = written();
+    std::fs::remove_file(arm.join("train.json")).unwrap();
+    let resumed = run_experiment(&cfg).unwrap();
+    assert_eq!(resumed.trained, ["pusht-m_markovian_d3_to2_s0"]);
+    assert_eq!(resumed.swept.len(), 2, "{resumed:?}");
+    assert_eq!(
+        written(),
+        before,
+        "the finished checkpoint was trained again"
+    );
+    assert_eq!(resumed.arms, r.arms);
     let mut longer = cfg.clone();
     longer.sweep.max_steps = Some(6);
     assert_eq!(run_experiment(&longer).unwrap().swept.len(), 4);

@@ -478,6 +478,114 @@ fn policies_trained_side_by_side_equal_those_trained_one_by_one() {
 }
 
 #[test]
+fn an_interrupted_training_run_resumes_and_ends_as_the_uninterrupted_one() {
+    use olx::training::resumable_run;
+    let dir = tempfile::tempdir().unwrap();
+    let store = dir.path().join("demos.zarr");
+    generate_demos(&demos(&store, 3, 2)).unwrap();
+    let job = |name: &str| {
+        let mut tc = TrainJobConfig {
+            dataset: store.clone(),
+            out: dir.path().join(name),
+            t_p: 6,
+            val_ratio: 0.3,
+            resume: true,
+            net: NetSettings {
+                down_dims: vec![16, 32],
+                diffusion_step_embed_dim: 16,
+                ..NetSettings::default()
+            },
+            ..TrainJobConfig::default()
+        };
+        tc.train.num_epochs = 4;
+        tc.train.batch_size = 32;
+        tc.train.val_batch_size = 8;
+        tc.train.warmup_steps = 2;
+        tc.train.val_every = 1;
+        tc.train.checkpoint_every = 1;
+        tc.train.top_k = 10;
+        tc.train.progress = false;
+        tc
+    };
+    let (whole, cut) = (job("whole"), job("cut"));
+    assert_eq!(
+        resumable_run(&whole).unwrap(),
+        None,
+        "nothing to resume yet"
+    );
+    let full = train_policy(&whole).unwrap();
+    train_policy(&cut).unwrap();
+
+    // Interrupt `cut` after its second epoch: `latest` is that epoch's checkpoint and the
+    // later checkpoints were never written.
+    let root = cut.out.join("checkpoints");
+    let epoch_dir = |e: usize| {
+        std::fs::read_dir(&root)
+            .unwrap()
+            .map(|d| d.unwrap().path())
+            .find(|p| {
+                let name = p.file_name().unwrap().to_string_lossy().into_owned();
+                name.starts_with(&format!("epoch={e:04}-"))
+            })
+            .unwrap_or_else(|| panic!("no checkpoint of epoch {e} in {}", root.display()))
+    };
+    let second = epoch_dir(1);
+    let latest = root.join("latest");
+    std::fs::remove_dir_all(&latest).unwrap();
+    std::fs::create_dir(&latest).unwrap();
+    for f in std::fs::read_dir(&second).unwrap() {
+        let f = f.unwrap().path();
+        std::fs::copy(&f, latest.join(f.file_name().unwrap())).unwrap();
+    }
+    for e in 2..4 {
+        std::fs::remove_dir_all(epoch_dir(e)).unwrap();
+    }
+    assert_eq!(resumable_run(&cut).unwrap(), Some(latest.clone()));
+
+    // Other settings do not continue it: a fresh run would.
+    let mut other = cut.clone();
+    other.train.seed += 1;
+    assert_eq!(resumable_run(&other).unwrap(), None);
+    other.train.seed -= 1;
+    other.t_o = 3;
+    assert_eq!(resumable_run(&other).unwrap(), None);
+
+    // The resumed run ends bit-exactly where the uninterrupted one did.
+    let resumed = train_policy(&cut).unwrap();
+    assert_eq!(resumed.steps, full.steps);
+    assert_eq!(resumed.epochs, 4);
+    assert_eq!(resumed.final_loss.to_bits(), full.final_loss.to_bits());
+    assert_eq!(resumed.best_val_mse, full.best_val_mse);
+    let bytes = |run: &Path, file: &str| {
+        std::fs::read(run.join("checkpoints").join("latest").join(file)).unwrap()
+    };
+    for file in ["model.safetensors", "optimizer.safetensors"] {
+        assert!(
+            bytes(&whole.out, file) == bytes(&cut.out, file),
+            "{file} differs after resuming"
+        );
+    }
+    // A finished run is not redone (its `latest` is not rewritten); without `resume` it is.
+    let written = || {
+        std::fs::metadata(latest.join("model.safetensors"))
+            .unwrap()
+            .modified()
+            .unwrap()
+    };
+    let before = written();
+    let again = train_policy(&cut).unwrap();
+    assert_eq!(again.steps, full.steps);
+    assert_eq!(again.final_loss.to_bits(), full.final_loss.to_bits());
+    assert_eq!(written(), before, "a finished run was trained again");
+    train_policy(&TrainJobConfig {
+        resume: false,
+        ..cut.clone()
+    })
+    .unwrap();
+    assert_ne!(written(), before, "`resume = false` reused the old run");
+}
+
+#[test]
 fn kitchen_demos_carry_the_plan_and_keep_only_non_oscillating_chains() {
     let dir = tempfile::tempdir().unwrap();
     let out = dir.path().join("kitchen.zarr");

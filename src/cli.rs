@@ -1,5 +1,5 @@
 //! The `olx` command-line tool: `demos`, `train`, `sweep`, `eval`, `plot`, `quickstart`,
-//! `experiment` and `dagger`.
+//! `experiment`, `dagger` and `export-dp`.
 //!
 //! Every job command reads a TOML config whose fields all have defaults, in three layers:
 //! the built-in defaults, then the file given with `--config`, then each `--set key=value`
@@ -15,6 +15,7 @@
 //! olx sweep --config sweep.toml
 //! olx plot  results/sweep
 //! olx quickstart
+//! olx export-dp --checkpoint runs/m/checkpoints --out export/dp
 //! ```
 
 use crate::dagger::{run_dagger, DaggerConfig};
@@ -93,7 +94,7 @@ pub enum Command {
     /// Train a Diffusion Policy on a demo store.
     ///
     /// Keys: task, dataset, out, t_o, t_p, steps, max_train_episodes, val_ratio, split_seed,
-    /// [net] (unet, down_dims, diffusion_step_embed_dim, double_encoder), [train] (seed,
+    /// obs_keys, init_from, resume (continue an interrupted run of the same config), [net] (unet, down_dims, diffusion_step_embed_dim, double_encoder), [train] (seed,
     /// num_epochs, batch_size, optimizer, warmup_steps, grad_clip, ema, scheduler,
     /// num_inference_steps, val_every, checkpoint_every, top_k, ...).
     Train(ConfigArgs),
@@ -131,6 +132,26 @@ pub enum Command {
     /// max_rollouts, corrections, tries, [gate] (threshold, persist, back_off),
     /// finetune_steps, rollout_seed_base.
     Dagger(ConfigArgs),
+    /// Export a checkpoint's FiLM U-Net under diffusion_policy's `ConditionalUnet1D` parameter
+    /// names (`unet.safetensors`, `unet.json` with its constructor arguments, the normalizer
+    /// and scheduler, and `unet_reference.safetensors`); check it with
+    /// `scripts/check_dp_export.py`.
+    ExportDp(ExportDpArgs),
+}
+
+/// Arguments of `olx export-dp`.
+#[derive(Debug, Clone, Args)]
+pub struct ExportDpArgs {
+    /// A checkpoint directory (e.g. `runs/policy/checkpoints/latest`), or a run's checkpoint
+    /// directory (its best kept checkpoint).
+    #[arg(long)]
+    pub checkpoint: PathBuf,
+    /// Output folder.
+    #[arg(long, default_value = "export/dp")]
+    pub out: PathBuf,
+    /// Export the raw training weights instead of the EMA (inference) weights.
+    #[arg(long)]
+    pub raw: bool,
 }
 
 /// Arguments of `olx eval`.
@@ -426,6 +447,28 @@ pub fn run(cli: Cli) -> Result<(), Box<dyn std::error::Error>> {
                 r.trained.len(),
                 r.swept.len(),
                 cfg.out.display()
+            );
+        }
+        Command::ExportDp(a) => {
+            let ckpt = expand_checkpoints(&a.checkpoint, 1)?.remove(0);
+            let which = if a.raw {
+                olx_policy::checkpoint::WeightSet::Raw
+            } else {
+                olx_policy::checkpoint::WeightSet::Ema
+            };
+            let r = olx_policy::export::export_diffusion_policy_unet(&ckpt, &a.out, which)?;
+            println!(
+                "exported {} tensors of {} ({} weights, global_cond_dim {}{}) to {}",
+                r.tensors,
+                ckpt.display(),
+                r.config.weights,
+                r.config.kwargs.global_cond_dim,
+                if r.config.lowdim_global_cond {
+                    ": diffusion_policy's low-dim obs_as_global_cond"
+                } else {
+                    ": olx encoder features"
+                },
+                a.out.display()
             );
         }
         Command::Dagger(a) => {

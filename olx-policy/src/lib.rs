@@ -6,6 +6,7 @@ pub mod checkpoint;
 pub mod config;
 pub mod encoder;
 pub mod error;
+pub mod export;
 pub mod net;
 pub mod nn;
 pub mod noise_model;

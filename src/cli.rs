@@ -1,5 +1,5 @@
 //! The `olx` command-line tool: `demos`, `train`, `sweep`, `eval`, `plot`, `quickstart`,
-//! `experiment`, `dagger` and `export-dp`.
+//! `experiment`, `dagger`, `export-dp` and `import-dp`.
 //!
 //! Every job command reads a TOML config whose fields all have defaults, in three layers:
 //! the built-in defaults, then the file given with `--config`, then each `--set key=value`
@@ -16,6 +16,7 @@
 //! olx plot  results/sweep
 //! olx quickstart
 //! olx export-dp --checkpoint runs/m/checkpoints --out export/dp
+//! olx import-dp --set src=pusht_cchi_v7_replay.zarr --set out=demos/pusht_dp.zarr
 //! ```
 
 use crate::dagger::{run_dagger, DaggerConfig};
@@ -137,6 +138,59 @@ pub enum Command {
     /// and scheduler, and `unet_reference.safetensors`); check it with
     /// `scripts/check_dp_export.py`.
     ExportDp(ExportDpArgs),
+    /// Import a diffusion_policy replay buffer (`data/<key>`, `meta/episode_ends`) into a new
+    /// olx store. Keys: src, out, action (default "action"), low_dim (default: every float
+    /// array), images (default: every (H, W, 3) byte array), conditions, expert.
+    ImportDp(ConfigArgs),
+}
+
+/// Settings of `olx import-dp` (the fields of [`olx_core::dataset::ReplayImport`] beside
+/// `src` and `out`).
+#[derive(Debug, Clone, PartialEq, Serialize, serde::Deserialize)]
+#[serde(default, deny_unknown_fields)]
+pub struct ImportDpConfig {
+    /// The replay buffer to read (default `"replay.zarr"`).
+    pub src: PathBuf,
+    /// The olx store to create (default `"demos/imported.zarr"`).
+    pub out: PathBuf,
+    /// The action array (default `"action"`).
+    pub action: String,
+    /// Low-dim observation arrays (default: every float array).
+    pub low_dim: Option<Vec<String>>,
+    /// Image arrays (default: every `(H, W, 3)` byte array).
+    pub images: Option<Vec<String>>,
+    /// Conditioning-label arrays (default none).
+    pub conditions: Vec<String>,
+    /// Expert name recorded per episode (default `"diffusion_policy_replay"`).
+    pub expert: String,
+}
+
+impl Default for ImportDpConfig {
+    fn default() -> Self {
+        let k = olx_core::dataset::ReplayImport::default();
+        Self {
+            src: PathBuf::from("replay.zarr"),
+            out: PathBuf::from("demos/imported.zarr"),
+            action: k.action,
+            low_dim: k.low_dim,
+            images: k.images,
+            conditions: k.conditions,
+            expert: k.expert,
+        }
+    }
+}
+
+impl ImportDpConfig {
+    /// The key roles to import with.
+    pub fn keys(&self) -> olx_core::dataset::ReplayImport {
+        olx_core::dataset::ReplayImport {
+            action: self.action.clone(),
+            low_dim: self.low_dim.clone(),
+            images: self.images.clone(),
+            conditions: self.conditions.clone(),
+            expert: self.expert.clone(),
+        }
+    }
 }
 
 /// Arguments of `olx export-dp`.
@@ -471,6 +525,25 @@ pub fn run(cli: Cli) -> Result<(), Box<dyn std::error::Error>> {
                 a.out.display()
             );
         }
+        Command::ImportDp(a) => {
+            let Some(cfg) = job_config::<ImportDpConfig>(&a)? else {
+                return Ok(());
+            };
+            let r = olx_core::dataset::import_replay_buffer(&cfg.src, &cfg.out, &cfg.keys())?;
+            println!(
+                "imported {} episodes ({} steps) from {} into {}",
+                r.episodes,
+                r.steps,
+                cfg.src.display(),
+                cfg.out.display()
+            );
+            for k in &r.keys {
+                println!("  {:<16} {:?} {:?}", k.name, k.kind, k.shape);
+            }
+            for (name, why) in &r.skipped {
+                println!("  skipped {name}: {why}");
+            }
+        }
         Command::Dagger(a) => {
             let Some(cfg) = job_config::<DaggerConfig>(&a)? else {
                 return Ok(());
@@ -553,5 +626,6 @@ mod tests {
         check::<TrainJobConfig>();
         check::<SweepJobConfig>();
         check::<QuickstartConfig>();
+        check::<ImportDpConfig>();
     }
 }

@@ -32,6 +32,7 @@
 //! ```
 
 mod atomic_fs;
+mod dp_import;
 mod episode;
 mod error;
 pub mod hash;
@@ -42,6 +43,7 @@ mod schema;
 mod split;
 pub mod store;
 
+pub use dp_import::{import_replay_buffer, ImportReport, ReplayImport};
 pub use episode::{ArrayData, Episode, EpisodeBuilder, EpisodeMeta, StepValue};
 pub use error::{DatasetError, Result};
 pub use hash::DatasetHash;

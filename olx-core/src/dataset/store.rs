@@ -145,9 +145,9 @@ struct EpisodeRecord {
 
 /// The fields of a `.zarray` that a reader validates.
 #[derive(Debug, Deserialize)]
-struct ZarrayHeader {
-    shape: Vec<u64>,
-    dtype: String,
+pub(crate) struct ZarrayHeader {
+    pub(crate) shape: Vec<u64>,
+    pub(crate) dtype: String,
 }
 
 /// Points at which [`EpisodeStore::append_episode_interrupted`] stops, to simulate a crash.
@@ -162,7 +162,7 @@ pub enum InterruptAt {
     AfterEndsChunk,
 }
 
-type ZArray = Array<AtomicFsStore>;
+pub(crate) type ZArray = Array<AtomicFsStore>;
 
 /// An episode store on disk (module docs: layout and commit protocol).
 pub struct EpisodeStore {
@@ -765,7 +765,7 @@ impl EpisodeStore {
     }
 }
 
-fn open_storage(root: &Path, durable: bool) -> Result<Arc<AtomicFsStore>> {
+pub(crate) fn open_storage(root: &Path, durable: bool) -> Result<Arc<AtomicFsStore>> {
     let fs_store = FilesystemStore::new(root).map_err(|e| DatasetError::Zarr {
         array: "/".into(),
         message: e.to_string(),
@@ -774,14 +774,14 @@ fn open_storage(root: &Path, durable: bool) -> Result<Arc<AtomicFsStore>> {
 }
 
 /// The subset of `rows` along axis 0 and everything along the trailing axes.
-fn rows_subset(rows: std::ops::Range<u64>, trailing: &[usize]) -> ArraySubset {
+pub(crate) fn rows_subset(rows: std::ops::Range<u64>, trailing: &[usize]) -> ArraySubset {
     let ranges: Vec<std::ops::Range<u64>> = std::iter::once(rows)
         .chain(trailing.iter().map(|&d| 0..d as u64))
         .collect();
     ArraySubset::new_with_ranges(&ranges)
 }
 
-fn read_zarray(root: &Path, array: &str) -> Result<ZarrayHeader> {
+pub(crate) fn read_zarray(root: &Path, array: &str) -> Result<ZarrayHeader> {
     let rel = format!("{array}/.zarray");
     read_json(root, &rel)?.ok_or_else(|| DatasetError::MissingArray {
         array: array.to_string(),

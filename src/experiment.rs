@@ -11,7 +11,9 @@
 //!   written last) exists. An unfinished run continues from its last checkpoint when that
 //!   was written with the same settings (and ends as the uninterrupted run would have,
 //!   [`crate::training::TrainJobConfig::resume`]); otherwise it starts over, and so does
-//!   every run of a store made anew. A run that starts over drops the arm's sweep points.
+//!   every run of a store made anew with other content (a store made again with the same
+//!   content, e.g. in a fresh clone, keeps the finished runs that recorded its content hash).
+//!   A run that starts over drops the arm's sweep points.
 //! - **sweep points**: each (arm, `T_exec`) is its own sweep of the arm's best
 //!   `max_checkpoints` checkpoints into `points/<arm>/texec<T>/`, finished when its
 //!   `summary.json` exists and was made with the same episodes, seeds and time limit.
@@ -709,16 +711,44 @@ pub fn run_experiment(cfg: &ExperimentConfig) -> Result<ExperimentReport, Experi
     // Training: the arms without a finished run.
     let mut jobs = Vec::new();
     let mut reports: BTreeMap<String, TrainJobReport> = BTreeMap::new();
+    // Content hashes of the stores, computed when a finished run asks.
+    let mut hashes: BTreeMap<String, String> = BTreeMap::new();
     for a in &arms {
         let id = a.id();
         let run = cfg.out.join("runs").join(&id);
         let done = run.join("train.json");
-        if !fresh.contains(&a.store_name()) {
-            if let Ok(text) = std::fs::read(&done) {
-                if let Ok(r) = serde_json::from_slice::<TrainJobReport>(&text) {
-                    reports.insert(id, r);
-                    continue;
+        if let Some(mut r) = std::fs::read(&done)
+            .ok()
+            .and_then(|text| serde_json::from_slice::<TrainJobReport>(&text).ok())
+        {
+            let store = a.store_name();
+            let mut hash = || -> Result<String, ExperimentError> {
+                if let Some(h) = hashes.get(&store) {
+                    return Ok(h.clone());
                 }
+                let h = crate::training::store_hash(&store_of[&store]).map_err(|source| {
+                    ExperimentError::Train {
+                        arm: id.clone(),
+                        source: Box::new(source),
+                    }
+                })?;
+                hashes.insert(store.clone(), h.clone());
+                Ok(h)
+            };
+            // A finished run stands unless its store was made anew with other content. A
+            // report from before the hash was recorded gets it from the unchanged store.
+            let same_data = if fresh.contains(&store) {
+                r.store_hash.is_some() && r.store_hash == Some(hash()?)
+            } else {
+                if r.store_hash.is_none() {
+                    r.store_hash = Some(hash()?);
+                    write_json(&done, &r)?;
+                }
+                true
+            };
+            if same_data {
+                reports.insert(id, r);
+                continue;
             }
         }
         let mut net = cfg.train.net.clone();

@@ -22,7 +22,7 @@
 use crate::catalog::{TaskName, UnknownKey};
 use candle_core::Device;
 use indicatif::{MultiProgress, ProgressBar, ProgressDrawTarget, ProgressStyle};
-use olx_core::dataset::{SamplerConfig, SplitConfig};
+use olx_core::dataset::{EpisodeStore, SamplerConfig, SplitConfig};
 use olx_policy::checkpoint::LATEST;
 use olx_policy::config::TrainConfig;
 use olx_policy::net::{NetConfig, ShortRange, UnetType};
@@ -145,6 +145,11 @@ pub struct TrainJobReport {
     pub best_val_mse: Option<f64>,
     /// Wall-clock seconds.
     pub elapsed_s: f64,
+    /// Content hash of the demo store trained on (`EpisodeStore::content_hash`), so that a
+    /// store made again with the same content is known to be the same data; `None` in
+    /// reports written before it was recorded.
+    #[serde(default)]
+    pub store_hash: Option<String>,
 }
 
 /// Why training could not run.
@@ -265,6 +270,17 @@ pub fn train_policy_with_progress(
     bar: indicatif::ProgressBar,
 ) -> Result<TrainJobReport, TrainJobError> {
     train(cfg, Some(bar))
+}
+
+/// The content hash of the demo store at `path` ([`EpisodeStore::content_hash`]). Errors:
+/// [`TrainJobError::Dataset`] when the store cannot be opened or read.
+pub fn store_hash(path: &Path) -> Result<String, TrainJobError> {
+    let dataset = |e: olx_core::dataset::DatasetError| TrainJobError::Dataset {
+        path: path.to_path_buf(),
+        source: SourceError::from(e),
+    };
+    let store = EpisodeStore::open(path).map_err(dataset)?;
+    Ok(store.content_hash().map_err(dataset)?.0)
 }
 
 /// The run `cfg` would continue: `<out>/checkpoints/latest` when it was written by a run of
@@ -397,6 +413,7 @@ fn train(
         final_loss: report.history.last().map_or(f64::NAN, |r| r.train_loss),
         best_val_mse: report.best.as_ref().map(|b| b.val_ddim_mse),
         elapsed_s: started.elapsed().as_secs_f64(),
+        store_hash: Some(store_hash(&cfg.dataset)?),
     })
 }
 

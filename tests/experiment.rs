@@ -129,10 +129,30 @@ fn a_grid_runs_once_and_resumes_only_what_is_missing() {
     longer.sweep.max_steps = Some(6);
     assert_eq!(run_experiment(&longer).unwrap().swept.len(), 4);
 
-    // New demos make every policy of that store, and its points, new.
+    // Demos made again with the same content (as in a fresh clone) keep the finished runs and
+    // their points; demos of other content make every policy of that store, and its points, new.
     std::fs::remove_dir_all(dir.path().join("demos")).unwrap();
-    let fresh = run_experiment(&longer).unwrap();
+    let remade = run_experiment(&longer).unwrap();
+    assert_eq!((remade.trained.len(), remade.swept.len()), (0, 0));
+    // (A 4-demo arm makes the store anew with a fourth episode: the 2-demo arm's store hash
+    // no longer matches and it retrains, though its first two episodes are the same.)
+    let mut other = longer.clone();
+    other.grid.demos = vec![2, 4];
+    let fresh = run_experiment(&other).unwrap();
     assert_eq!((fresh.trained.len(), fresh.swept.len()), (2, 4));
+    // A report written before the store hash was recorded gets it on a rerun.
+    let report = dir
+        .path()
+        .join("runs/pusht-m_markovian_d4_to2_s0/train.json");
+    let mut r: serde_json::Value =
+        serde_json::from_slice(&std::fs::read(&report).unwrap()).unwrap();
+    let hash = r["store_hash"].clone();
+    assert!(hash.is_string(), "{r}");
+    r.as_object_mut().unwrap().remove("store_hash");
+    std::fs::write(&report, r.to_string()).unwrap();
+    assert!(run_experiment(&other).unwrap().trained.is_empty());
+    let r: serde_json::Value = serde_json::from_slice(&std::fs::read(&report).unwrap()).unwrap();
+    assert_eq!(r["store_hash"], hash);
 }
 
 #[test]

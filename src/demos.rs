@@ -336,6 +336,21 @@ fn reuse(cfg: &DemosConfig, started: Instant) -> Result<DemosReport, DemosError>
             "its episodes were executed with other `noise` settings".into(),
         ));
     }
+    // Episodes are the first successes from `seed_base` on: another base is other data.
+    if let Some(m) = store
+        .metas()
+        .iter()
+        .find(|m| m.extra.get("seed_base") != Some(&serde_json::json!(cfg.seed_base)))
+    {
+        return Err(mismatch(match m.extra.get("seed_base") {
+            Some(b) => format!(
+                "its episodes were drawn from seeds starting at {b}, the config's `seed_base` \
+                 is {}",
+                cfg.seed_base
+            ),
+            None => "its episodes record no `seed_base` (an older store)".into(),
+        }));
+    }
     if store.n_episodes() < cfg.episodes {
         return Err(mismatch(format!(
             "it holds {} episodes, the config asks for {}",
@@ -413,6 +428,7 @@ fn write_store(cfg: &DemosConfig, path: &Path) -> Result<(usize, usize), DemosEr
                     "task": cfg.task,
                     "steps": ep.outcome.steps,
                     "execution_noise": noise_json(cfg),
+                    "seed_base": cfg.seed_base,
                 }),
             };
             store.append_episode(&to_dataset_episode(cfg.task, &schema, ep, meta)?)?;

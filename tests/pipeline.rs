@@ -83,6 +83,14 @@ fn existing_stores_are_kept_reused_or_replaced_only_when_asked() {
     })
     .unwrap_err();
     assert!(e.to_string().contains("holds 2 episodes"), "{e}");
+    // …and with another seed base, whose episodes would be other ones.
+    let e = generate_demos(&DemosConfig {
+        seed_base: 12,
+        ..reuse.clone()
+    })
+    .unwrap_err();
+    assert!(matches!(e, DemosError::Mismatch { .. }), "{e}");
+    assert!(e.to_string().contains("seed_base"), "{e}");
     // Overwrite: a failing run leaves the old store intact…
     let failing = DemosConfig {
         if_exists: IfExists::Overwrite,

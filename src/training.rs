@@ -143,7 +143,7 @@ pub struct TrainJobReport {
     pub final_loss: f64,
     /// Best validation DDIM MSE.
     pub best_val_mse: Option<f64>,
-    /// Wall-clock seconds.
+    /// Wall-clock seconds of this call (a resumed run counts only the training after it resumed).
     pub elapsed_s: f64,
     /// Content hash of the demo store trained on (`EpisodeStore::content_hash`), so that a
     /// store made again with the same content is known to be the same data; `None` in

@@ -121,6 +121,9 @@ pub enum PolicyError {
     /// batch, an out-of-range window, a malformed store); the dataset error is the source.
     #[error("dataset error: {0}")]
     Dataset(#[from] olx_core::dataset::DatasetError),
+    /// An environment failed (PPO rollouts).
+    #[error("environment: {0}")]
+    Env(#[from] olx_core::env::EnvError),
     /// A training source could not be built from a dataset (missing key, wrong kind, ...);
     /// the source error is chained.
     #[error("training source: {0}")]

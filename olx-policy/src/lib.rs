@@ -11,6 +11,7 @@ pub mod net;
 pub mod nn;
 pub mod noise_model;
 pub mod policy;
+pub mod ppo;
 pub mod scheduler;
 pub mod train;
 pub mod unet;

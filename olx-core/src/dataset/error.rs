@@ -214,6 +214,14 @@ pub enum DatasetError {
         #[source]
         source: std::io::Error,
     },
+    /// An error reading or writing a Parquet file (LeRobotDataset interchange), with the file.
+    #[error("parquet error in `{file}`: {message}")]
+    Parquet {
+        /// The file inside the dataset.
+        file: String,
+        /// The library's message.
+        message: String,
+    },
     /// An error from the Zarr library, with the array it happened on.
     #[error("zarr error on `{array}`: {message}")]
     Zarr {

@@ -36,6 +36,7 @@ mod dp_import;
 mod episode;
 mod error;
 pub mod hash;
+mod lerobot;
 mod normalizer;
 mod replay;
 mod sampler;
@@ -47,6 +48,9 @@ pub use dp_import::{import_replay_buffer, ImportReport, ReplayImport};
 pub use episode::{ArrayData, Episode, EpisodeBuilder, EpisodeMeta, StepValue};
 pub use error::{DatasetError, Result};
 pub use hash::DatasetHash;
+pub use lerobot::{
+    export_lerobot, import_lerobot, LeRobotExport, LeRobotImport, LeRobotReport, LEROBOT_VERSION,
+};
 pub use normalizer::{FieldNormalizer, Normalizer, RANGE_EPS};
 pub use replay::{Column, ReplayBuffer};
 pub use sampler::{ActionPrePad, Batch, Sample, SamplerConfig, SequenceSampler, Window};

@@ -113,6 +113,7 @@ fn main() -> Result<(), Box<dyn std::error::Error>> {
                     .collect(),
                 ..SweepConfig::default()
             },
+            slurm: Default::default(),
         };
         let t = Instant::now();
         run_sweep(&cfg)?;

@@ -1,7 +1,9 @@
 #!/usr/bin/env bash
 # Installs the system packages olx needs on Debian 12 (run as root):
 #   MuJoCo 2.2.2 and its sample models, libclang for bindgen, Mesa EGL and OSMesa for
-#   offscreen rendering. Idempotent: packages already present are left alone.
+#   offscreen rendering, SLURM's daemons and client for job-array sweeps, and X11 for the
+#   teleop window (Xvfb and xdotool to test it). Idempotent:
+#   packages already present are left alone.
 set -euo pipefail
 
 packages=(
@@ -11,6 +13,9 @@ packages=(
   gcc                  # the error shim and vendored compression codecs are C
   libegl1 libegl-mesa0 libgl1-mesa-dri   # EGL surfaceless rendering on Mesa (CPU)
   libosmesa6           # OSMesa fallback renderer
+  munge slurmctld slurmd slurm-client   # a one-node SLURM for `olx sweep --slurm` (scripts/slurm_local.sh)
+  libx11-6 libxcursor1 # the `olx teleop` window (X11)
+  xvfb xdotool         # a virtual display and key presses for the teleop test
 )
 
 missing=()

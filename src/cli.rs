@@ -1,5 +1,6 @@
 //! The `olx` command-line tool: `demos`, `train`, `sweep`, `eval`, `plot`, `quickstart`,
-//! `experiment`, `dagger`, `export-dp` and `import-dp`.
+//! `experiment`, `dagger`, `teleop`, `export-dp`, `import-dp`, `export-lerobot`, `import-lerobot`, and `sweep-point`/`sweep-merge` (the steps
+//! of a SLURM sweep).
 //!
 //! Every job command reads a TOML config whose fields all have defaults, in three layers:
 //! the built-in defaults, then the file given with `--config`, then each `--set key=value`
@@ -13,10 +14,13 @@
 //! olx train --set dataset=demos/m.zarr --set out=runs/m --set steps=3000
 //! olx eval  --checkpoint runs/m/checkpoints --t-exec 1,2,4,8 --episodes 20
 //! olx sweep --config sweep.toml
+//! olx sweep --config sweep.toml --slurm --set slurm.partition=cpu   # a SLURM job array
 //! olx plot  results/sweep
 //! olx quickstart
 //! olx export-dp --checkpoint runs/m/checkpoints --out export/dp
 //! olx import-dp --set src=pusht_cchi_v7_replay.zarr --set out=demos/pusht_dp.zarr
+//! olx export-lerobot --set src=demos/m.zarr --set out=lerobot/m --set lerobot.task='push the T'
+//! olx import-lerobot --set src=lerobot/m --set out=demos/m_back.zarr
 //! ```
 
 use crate::dagger::{run_dagger, DaggerConfig};
@@ -103,9 +107,19 @@ pub enum Command {
     ///
     /// Keys: task, out, max_checkpoints, [sweep] (t_exec, episodes, n_envs, seed_base,
     /// policy_seed, max_steps, batched, latency_steps, transition_ms, feature_cache, workers,
-    /// threads, title, [[sweep.policies]] name + checkpoints). A checkpoint may be a run's
-    /// checkpoint directory: its best kept checkpoints are evaluated.
-    Sweep(ConfigArgs),
+    /// threads, title, [[sweep.policies]] name + checkpoints), [slurm] (job_name, partition,
+    /// time, cpus_per_task, mem, max_parallel, sbatch_options, olx). A checkpoint may be a
+    /// run's checkpoint directory: its best kept checkpoints are evaluated. With --slurm, the
+    /// sweep is submitted as a SLURM job array, one task per (policy, checkpoint, T_exec),
+    /// and a merge job writes `out` as a local sweep would; submitting again runs only the
+    /// points without records.
+    Sweep(SweepArgs),
+    /// Evaluate one point of a SLURM sweep plan (what the array tasks of `olx sweep --slurm`
+    /// run; the index defaults to SLURM_ARRAY_TASK_ID).
+    SweepPoint(SweepPointArgs),
+    /// Put the points of a SLURM sweep plan together into the sweep's tables and plots (what
+    /// the merge job of `olx sweep --slurm` runs).
+    SweepMerge(SweepMergeArgs),
     /// Evaluate one policy at a few execution horizons (a one-policy sweep).
     Eval(EvalArgs),
     /// Redraw the success-horizon table and plot from a sweep's episodes.csv.
@@ -142,6 +156,62 @@ pub enum Command {
     /// olx store. Keys: src, out, action (default "action"), low_dim (default: every float
     /// array), images (default: every (H, W, 3) byte array), conditions, expert.
     ImportDp(ConfigArgs),
+    /// Drive the Push-T pusher by hand in a window (arrow keys/WASD, or the mouse) at 10 Hz and
+    /// save the episodes as demos (`expert = "<task>/human"`). Keys: task, episodes, out,
+    /// seed_base, input ("keys" | "mouse"), speed, view, fps, max_steps, keep_failures.
+    /// Backspace discards an episode, Escape stops.
+    Teleop(ConfigArgs),
+    /// Export a demo store as a LeRobotDataset v3.0 folder (Parquet data and episode files,
+    /// `meta/info.json`, stats and tasks; images embedded as PNG). Keys: src, out, [lerobot]
+    /// (task, fps, robot_type, data_file_size_mb).
+    ExportLerobot(ConfigArgs),
+    /// Import a LeRobotDataset v3.0 folder into a new olx store. Keys: src, out, [lerobot]
+    /// (action, features, split_state, expert).
+    ImportLerobot(ConfigArgs),
+}
+
+/// Settings of `olx export-lerobot`.
+#[derive(Debug, Clone, PartialEq, Serialize, serde::Deserialize)]
+#[serde(default, deny_unknown_fields)]
+pub struct ExportLeRobotConfig {
+    /// The olx store to read (default `"demos/demos.zarr"`).
+    pub src: PathBuf,
+    /// The dataset folder to create (default `"lerobot/demos"`).
+    pub out: PathBuf,
+    /// How to write it.
+    pub lerobot: olx_core::dataset::LeRobotExport,
+}
+
+impl Default for ExportLeRobotConfig {
+    fn default() -> Self {
+        Self {
+            src: PathBuf::from("demos/demos.zarr"),
+            out: PathBuf::from("lerobot/demos"),
+            lerobot: Default::default(),
+        }
+    }
+}
+
+/// Settings of `olx import-lerobot`.
+#[derive(Debug, Clone, PartialEq, Serialize, serde::Deserialize)]
+#[serde(default, deny_unknown_fields)]
+pub struct ImportLeRobotConfig {
+    /// The dataset folder to read (default `"lerobot/demos"`).
+    pub src: PathBuf,
+    /// The olx store to create (default `"demos/lerobot.zarr"`).
+    pub out: PathBuf,
+    /// Which features become which keys.
+    pub lerobot: olx_core::dataset::LeRobotImport,
+}
+
+impl Default for ImportLeRobotConfig {
+    fn default() -> Self {
+        Self {
+            src: PathBuf::from("lerobot/demos"),
+            out: PathBuf::from("demos/lerobot.zarr"),
+            lerobot: Default::default(),
+        }
+    }
 }
 
 /// Settings of `olx import-dp` (the fields of [`olx_core::dataset::ReplayImport`] beside
@@ -206,6 +276,43 @@ pub struct ExportDpArgs {
     /// Export the raw training weights instead of the EMA (inference) weights.
     #[arg(long)]
     pub raw: bool,
+}
+
+/// Arguments of `olx sweep`.
+#[derive(Debug, Clone, Args)]
+pub struct SweepArgs {
+    /// The config layers.
+    #[command(flatten)]
+    pub config: ConfigArgs,
+    /// Submit to SLURM as a job array (one task per grid point) and a merge job, instead of
+    /// sweeping here.
+    #[arg(long)]
+    pub slurm: bool,
+    /// With --slurm: print the scripts that would be submitted; write and submit nothing.
+    #[arg(long, requires = "slurm")]
+    pub dry_run: bool,
+    /// With --slurm: wait for the merge job to end and print the table.
+    #[arg(long, requires = "slurm", conflicts_with = "dry_run")]
+    pub wait: bool,
+}
+
+/// Arguments of `olx sweep-point`.
+#[derive(Debug, Clone, Args)]
+pub struct SweepPointArgs {
+    /// The plan (`<out>/slurm/plan.json`).
+    #[arg(long)]
+    pub plan: PathBuf,
+    /// The point (default: `SLURM_ARRAY_TASK_ID`).
+    #[arg(long)]
+    pub index: Option<usize>,
+}
+
+/// Arguments of `olx sweep-merge`.
+#[derive(Debug, Clone, Args)]
+pub struct SweepMergeArgs {
+    /// The plan (`<out>/slurm/plan.json`).
+    #[arg(long)]
+    pub plan: PathBuf,
 }
 
 /// Arguments of `olx eval`.
@@ -414,9 +521,12 @@ pub fn run(cli: Cli) -> Result<(), Box<dyn std::error::Error>> {
             }
         }
         Command::Sweep(a) => {
-            let Some(cfg) = job_config::<SweepJobConfig>(&a)? else {
+            let Some(cfg) = job_config::<SweepJobConfig>(&a.config)? else {
                 return Ok(());
             };
+            if a.slurm {
+                return submit_to_slurm(&cfg, a.dry_run, a.wait);
+            }
             let s = run_sweep(&cfg)?;
             println!(
                 "{} episodes in {:.1} s; wrote {}",
@@ -424,6 +534,22 @@ pub fn run(cli: Cli) -> Result<(), Box<dyn std::error::Error>> {
                 s.elapsed_s,
                 cfg.out.display()
             );
+        }
+        Command::SweepPoint(a) => match crate::slurm::run_point(&a.plan, a.index)? {
+            crate::slurm::PointRun::Ran(s) => {
+                for p in &s.points {
+                    println!(
+                        "{} {} T_exec={}: {}/{} in {:.1} s",
+                        p.policy, p.checkpoint, p.t_exec, p.rate.successes, p.rate.n, s.elapsed_s
+                    );
+                }
+            }
+            crate::slurm::PointRun::AlreadyDone => println!("point already has its records"),
+        },
+        Command::SweepMerge(a) => {
+            let s = crate::slurm::merge(&a.plan)?;
+            println!("{}", format_table(&s.points));
+            println!("merged {} episodes", s.n_episodes);
         }
         Command::Eval(a) => {
             let gif = (!a.gif_seeds.is_empty()).then(|| VideoSettings {
@@ -447,6 +573,7 @@ pub fn run(cli: Cli) -> Result<(), Box<dyn std::error::Error>> {
                     }],
                     ..SweepConfig::default()
                 },
+                slurm: Default::default(),
             };
             let s = run_sweep(&cfg)?;
             println!(
@@ -544,6 +671,55 @@ pub fn run(cli: Cli) -> Result<(), Box<dyn std::error::Error>> {
                 println!("  skipped {name}: {why}");
             }
         }
+        Command::Teleop(a) => {
+            let Some(cfg) = job_config::<crate::teleop::TeleopConfig>(&a)? else {
+                return Ok(());
+            };
+            let r = crate::teleop::run_teleop(&cfg)?;
+            println!(
+                "played {} episodes: kept {}, discarded {}; store {}",
+                r.played,
+                r.kept,
+                r.discarded,
+                r.out.display()
+            );
+        }
+        Command::ExportLerobot(a) => {
+            let Some(cfg) = job_config::<ExportLeRobotConfig>(&a)? else {
+                return Ok(());
+            };
+            let r = olx_core::dataset::export_lerobot(&cfg.src, &cfg.out, &cfg.lerobot)?;
+            println!(
+                "exported {} episodes ({} frames, {} data files) of {} to {}",
+                r.episodes,
+                r.frames,
+                r.data_files,
+                cfg.src.display(),
+                cfg.out.display()
+            );
+            for (name, shape) in &r.features {
+                println!("  {name:<28} {shape:?}");
+            }
+        }
+        Command::ImportLerobot(a) => {
+            let Some(cfg) = job_config::<ImportLeRobotConfig>(&a)? else {
+                return Ok(());
+            };
+            let r = olx_core::dataset::import_lerobot(&cfg.src, &cfg.out, &cfg.lerobot)?;
+            println!(
+                "imported {} episodes ({} frames) from {} into {}",
+                r.episodes,
+                r.frames,
+                cfg.src.display(),
+                cfg.out.display()
+            );
+            for (name, shape) in &r.features {
+                println!("  {name:<20} {shape:?}");
+            }
+            for (name, why) in &r.skipped {
+                println!("  skipped {name}: {why}");
+            }
+        }
         Command::Dagger(a) => {
             let Some(cfg) = job_config::<DaggerConfig>(&a)? else {
                 return Ok(());
@@ -561,6 +737,43 @@ pub fn run(cli: Cli) -> Result<(), Box<dyn std::error::Error>> {
                 cfg.out.display()
             );
         }
+    }
+    Ok(())
+}
+
+/// `olx sweep --slurm`: submits (or with `dry_run` prints) the sweep's job array and merge job.
+fn submit_to_slurm(
+    cfg: &SweepJobConfig,
+    dry_run: bool,
+    wait: bool,
+) -> Result<(), Box<dyn std::error::Error>> {
+    let opts = crate::slurm::SubmitOptions { dry_run, wait };
+    let s = crate::slurm::submit(cfg, &opts)?;
+    let todo = format!("{} of {} points", s.pending.len(), s.n_points);
+    if dry_run {
+        println!(
+            "# {todo} to run; the plan would be {}",
+            s.plan_path.display()
+        );
+        println!("# --- points.sbatch ---\n{}", s.points_script);
+        println!(
+            "# --- merge.sbatch (after the array) ---\n{}",
+            s.merge_script
+        );
+        return Ok(());
+    }
+    if let (Some(array), Some(merge)) = (&s.array_job, &s.merge_job) {
+        println!("submitted {todo} as job array {array}, merge job {merge}");
+        println!(
+            "plan and logs in {}",
+            s.plan_path.parent().unwrap_or(Path::new(".")).display()
+        );
+    } else {
+        println!("all {} points have their records; merged here", s.n_points);
+    }
+    if let Some(m) = &s.merged {
+        println!("{}", format_table(&m.points));
+        println!("{} episodes; wrote {}", m.n_episodes, cfg.out.display());
     }
     Ok(())
 }
@@ -627,5 +840,8 @@ mod tests {
         check::<SweepJobConfig>();
         check::<QuickstartConfig>();
         check::<ImportDpConfig>();
+        check::<ExportLeRobotConfig>();
+        check::<crate::teleop::TeleopConfig>();
+        check::<ImportLeRobotConfig>();
     }
 }

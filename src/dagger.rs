@@ -827,6 +827,7 @@ fn evaluate(
         out: out.to_path_buf(),
         max_checkpoints: b.base.max_checkpoints,
         sweep,
+        ..SweepJobConfig::default()
     })
     .map_err(|e| err(format!("evaluation: {e}")))?;
     s.points

@@ -31,6 +31,7 @@ use crate::eval::{
     rollout, sweep, DiffusionAdapter, EpisodeOutcome, EvalError, RecordingEnv, RolloutConfig,
     SweepConfig, SweepSummary,
 };
+use crate::slurm::SlurmSettings;
 use olx_policy::checkpoint::LATEST;
 use olx_policy::net::NetConfig;
 use olx_policy::policy::Policy;
@@ -49,6 +50,8 @@ pub struct SweepJobConfig {
     pub max_checkpoints: usize,
     /// The sweep: horizons, episodes, environments, policies.
     pub sweep: SweepConfig,
+    /// How `olx sweep --slurm` submits it ([`crate::slurm`]); unused by a local sweep.
+    pub slurm: SlurmSettings,
 }
 
 impl Default for SweepJobConfig {
@@ -58,6 +61,7 @@ impl Default for SweepJobConfig {
             out: PathBuf::from("results/sweep"),
             max_checkpoints: 3,
             sweep: SweepConfig::default(),
+            slurm: SlurmSettings::default(),
         }
     }
 }

@@ -852,6 +852,7 @@ pub fn run_experiment(cfg: &ExperimentConfig) -> Result<ExperimentReport, Experi
             out: dir.clone(),
             max_checkpoints: cfg.max_checkpoints,
             sweep: want,
+            ..SweepJobConfig::default()
         })
         .map_err(|source| ExperimentError::Sweep {
             arm: id.clone(),

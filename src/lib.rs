@@ -25,5 +25,7 @@ pub mod plot;
 mod progress;
 pub mod quickstart;
 pub mod report;
+pub mod slurm;
+pub mod teleop;
 pub mod training;
 pub mod video;

@@ -306,6 +306,7 @@ pub fn run_quickstart(cfg: &QuickstartConfig) -> Result<QuickstartReport, Quicks
         out: cfg.out.clone(),
         max_checkpoints: cfg.max_checkpoints,
         sweep,
+        ..SweepJobConfig::default()
     })?;
     timed("sweep".into(), t);
     let mut videos = Vec::new();

@@ -27,9 +27,19 @@ fn help_lists_every_command_and_their_keys() {
         "plot",
         "quickstart",
         "experiment",
+        "sweep-point",
+        "sweep-merge",
+        "export-lerobot",
+        "import-lerobot",
     ] {
         assert!(out.contains(cmd), "{cmd} missing from\n{out}");
     }
+    let (ok, out, _) = olx(&["sweep", "--help"]);
+    assert!(ok);
+    assert!(
+        out.contains("--slurm") && out.contains("--dry-run"),
+        "{out}"
+    );
     let (ok, out, _) = olx(&["train", "--help"]);
     assert!(ok);
     assert!(

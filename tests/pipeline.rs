@@ -173,6 +173,7 @@ fn demos_train_sweep_end_to_end() {
             }],
             ..SweepConfig::default()
         },
+        slurm: Default::default(),
     };
     let s = run_sweep(&cfg).unwrap();
     assert_eq!(s.n_episodes, 4);
@@ -281,6 +282,7 @@ fn a_policy_reads_the_keys_it_was_trained_on() {
             }],
             ..SweepConfig::default()
         },
+        slurm: Default::default(),
     };
     assert_eq!(run_sweep(&cfg).unwrap().n_episodes, 1);
     // A checkpoint naming a key the task lacks is refused by name.

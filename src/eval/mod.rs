@@ -39,4 +39,5 @@ pub use policy::{
 };
 pub use record::{ActionLogEnv, RecordingEnv};
 pub use rollout::{rollout, EpisodeOutcome, RolloutConfig, RolloutOutput, RolloutStats};
-pub use sweep::{sweep, sweep_seeds, PolicyEntry, SweepConfig, SweepSummary};
+pub(crate) use sweep::validate as validate_sweep;
+pub use sweep::{sweep, sweep_seeds, write_sweep_outputs, PolicyEntry, SweepConfig, SweepSummary};

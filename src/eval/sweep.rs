@@ -209,6 +209,23 @@ where
     bar.finish_and_clear();
     let elapsed_s = started.elapsed().as_secs_f64();
 
+    write_sweep_outputs(config, out_dir, records, elapsed_s)
+}
+
+/// Writes a sweep's files into `out_dir` from its episodes (in record order): `episodes.csv`,
+/// `success_horizon.csv`, `summary.json` and, when they can be drawn, `success_horizon.png` and
+/// `.svg`, each atomically; prints the table when `config.print_table`. [`sweep`] calls it after
+/// its rollouts; a sweep run as separate pieces (e.g. a SLURM job array, [`crate::slurm`])
+/// calls it on the pieces' records put together, and gets the same files.
+///
+/// Errors: [`EvalError::Io`] naming the file that could not be written. A plot that cannot be
+/// drawn is reported in [`SweepSummary::plot_error`] (and on stderr), not as an error.
+pub fn write_sweep_outputs(
+    config: &SweepConfig,
+    out_dir: &Path,
+    records: Vec<EpisodeRecord>,
+    elapsed_s: f64,
+) -> Result<SweepSummary, EvalError> {
     let points = success_horizon(&records);
     let io = |path: &Path| {
         let path = path.to_path_buf();
@@ -399,7 +416,7 @@ impl SweepJob<'_> {
     }
 }
 
-fn validate(config: &SweepConfig) -> Result<(), EvalError> {
+pub(crate) fn validate(config: &SweepConfig) -> Result<(), EvalError> {
     if config.policies.is_empty() {
         return Err(EvalError::config(
             "policies",

@@ -127,7 +127,38 @@ pub fn save<C: ModelConfig>(
     ema: &[(String, Tensor)],
     optimizer: &[(String, Tensor)],
 ) -> Result<()> {
-    let parent = dir.parent().unwrap_or(Path::new("."));
+    write_dir_atomic(dir, |tmp| {
+        let mut weights = named("raw.", raw);
+        weights.extend(named("ema.", ema));
+        let p = tmp.join(MODEL_FILE);
+        candle_core::safetensors::save(&weights, &p).map_err(|e| PolicyError::CorruptFile {
+            path: p.clone(),
+            message: format!("writing failed: {e}"),
+        })?;
+        let p = tmp.join(OPTIMIZER_FILE);
+        let opt: HashMap<String, Tensor> = optimizer.iter().cloned().collect();
+        candle_core::safetensors::save(&opt, &p).map_err(|e| PolicyError::CorruptFile {
+            path: p.clone(),
+            message: format!("writing failed: {e}"),
+        })?;
+        let p = tmp.join(CONFIG_FILE);
+        let json = serde_json::to_string_pretty(meta).map_err(|e| PolicyError::CorruptFile {
+            path: p.clone(),
+            message: format!("serializing failed: {e}"),
+        })?;
+        fs::write(&p, json).map_err(|e| PolicyError::io(&p, e))
+    })
+}
+
+/// Makes folder `dir` atomically: `fill` writes its files into a fresh temporary folder
+/// beside it, which then replaces `dir` (an existing one is moved aside first, as a folder
+/// cannot be renamed over a non-empty one). A crash leaves the old folder or the new one.
+/// Errors: those of `fill`, and [`PolicyError::Io`] naming the folder that failed.
+pub(crate) fn write_dir_atomic(dir: &Path, fill: impl FnOnce(&Path) -> Result<()>) -> Result<()> {
+    let parent = match dir.parent() {
+        Some(p) if !p.as_os_str().is_empty() => p,
+        _ => Path::new("."),
+    };
     let name = dir
         .file_name()
         .map(|n| n.to_string_lossy().into_owned())
@@ -138,26 +169,7 @@ pub fn save<C: ModelConfig>(
         fs::remove_dir_all(&tmp).map_err(|e| PolicyError::io(&tmp, e))?;
     }
     fs::create_dir_all(&tmp).map_err(|e| PolicyError::io(&tmp, e))?;
-    let mut weights = named("raw.", raw);
-    weights.extend(named("ema.", ema));
-    let p = tmp.join(MODEL_FILE);
-    candle_core::safetensors::save(&weights, &p).map_err(|e| PolicyError::CorruptFile {
-        path: p.clone(),
-        message: format!("writing failed: {e}"),
-    })?;
-    let p = tmp.join(OPTIMIZER_FILE);
-    let opt: HashMap<String, Tensor> = optimizer.iter().cloned().collect();
-    candle_core::safetensors::save(&opt, &p).map_err(|e| PolicyError::CorruptFile {
-        path: p.clone(),
-        message: format!("writing failed: {e}"),
-    })?;
-    let p = tmp.join(CONFIG_FILE);
-    let json = serde_json::to_string_pretty(meta).map_err(|e| PolicyError::CorruptFile {
-        path: p.clone(),
-        message: format!("serializing failed: {e}"),
-    })?;
-    fs::write(&p, json).map_err(|e| PolicyError::io(&p, e))?;
-    // A directory cannot be renamed over a non-empty one: move the old one aside first.
+    fill(&tmp)?;
     let old = parent.join(format!(".{name}.old-{}", std::process::id()));
     if dir.exists() {
         fs::rename(dir, &old).map_err(|e| PolicyError::io(dir, e))?;

@@ -7,8 +7,12 @@
 //! iteration collects `n_steps` steps from each of the environments, computes GAE(λ)
 //! advantages (a truncated episode is bootstrapped from the critic), and runs `epochs`
 //! passes of clipped-surrogate minibatch updates, stopping early past `target_kl`. The
+//! environments step in parallel (rayon, on the current pool); the weights are seeded, and
+//! every random draw and reset seed is made in environment order on one thread, so a run
+//! repeats exactly whatever the thread count (tested). The
 //! caller supplies the observation features and the reward, so the same trainer serves any
-//! task.
+//! task. A trained agent is saved to and loaded from a folder ([`ActorCritic::save`],
+//! [`ActorCritic::load`]: `agent.safetensors` and `agent.json`).
 //!
 //! ```no_run
 //! use olx_core::env::Env;
@@ -29,14 +33,24 @@
 //! }
 //! ```
 
+use crate::checkpoint::{load_into_varmap, read_tensors, write_dir_atomic};
 use crate::error::{PolicyError, Result};
+use crate::train::init::SeededVarMap;
 use crate::train::optim::{clip_grad_norm, AdamW, AdamWConfig};
 use crate::train::rng::SeededRng;
-use candle_core::{DType, Device, Module, Tensor, Var};
+use candle_core::{Device, Module, Tensor, Var};
 use candle_nn::{Linear, VarBuilder, VarMap};
 use olx_core::env::{Env, Observation, Step};
+use rayon::prelude::*;
 use serde::{Deserialize, Serialize};
+use std::collections::HashMap;
+use std::path::Path;
 use std::time::Instant;
+
+/// The weights file of a saved agent (actor, critic and `log_std` by name).
+pub const AGENT_WEIGHTS: &str = "agent.safetensors";
+/// The settings file of a saved agent ([`AgentConfig`] as JSON).
+pub const AGENT_CONFIG: &str = "agent.json";
 
 /// Settings of [`train_ppo`] (every field has a default).
 #[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
@@ -188,6 +202,27 @@ impl RunningNorm {
     }
 }
 
+/// What a saved agent needs besides its weights: the network's shape, the action bounds and
+/// the observation normalizer.
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct AgentConfig {
+    /// Observation features.
+    pub obs_dim: usize,
+    /// Hidden widths of the actor and of the critic.
+    pub hidden: Vec<usize>,
+    /// Lower bounds of the env's action.
+    pub act_low: Vec<f64>,
+    /// Upper bounds of the env's action.
+    pub act_high: Vec<f64>,
+    /// The observation normalizer.
+    pub norm: RunningNorm,
+    /// Environment steps the agent was trained for.
+    pub trained_steps: usize,
+    /// The olx version that wrote it.
+    pub olx_version: String,
+}
+
 /// The trained actor-critic.
 pub struct ActorCritic {
     actor: Vec<Linear>,
@@ -197,7 +232,20 @@ pub struct ActorCritic {
     norm: RunningNorm,
     act_low: Vec<f64>,
     act_high: Vec<f64>,
+    hidden: Vec<usize>,
+    trained_steps: usize,
     device: Device,
+}
+
+impl std::fmt::Debug for ActorCritic {
+    fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
+        f.debug_struct("ActorCritic")
+            .field("obs_dim", &self.norm.mean.len())
+            .field("hidden", &self.hidden)
+            .field("act_dim", &self.act_low.len())
+            .field("trained_steps", &self.trained_steps)
+            .finish_non_exhaustive()
+    }
 }
 
 fn mlp(x: &Tensor, layers: &[Linear]) -> candle_core::Result<Tensor> {
@@ -240,23 +288,27 @@ fn build_mlp(
 }
 
 impl ActorCritic {
-    fn new(obs_dim: usize, low: &[f64], high: &[f64], cfg: &PpoConfig) -> Result<Self> {
+    fn new(
+        obs_dim: usize,
+        low: &[f64],
+        high: &[f64],
+        hidden: &[usize],
+        init_log_std: f64,
+        seed: u64,
+    ) -> Result<Self> {
         let device = Device::Cpu;
         let varmap = VarMap::new();
-        let vb = VarBuilder::from_varmap(&varmap, DType::F32, &device);
+        // Seeded per variable name (candle's own initializer cannot be seeded).
+        let vb = SeededVarMap::var_builder(&varmap, seed, &device);
         let mut dims = vec![obs_dim];
-        dims.extend(&cfg.hidden);
+        dims.extend(hidden);
         let mut actor_dims = dims.clone();
         actor_dims.push(low.len());
         let mut critic_dims = dims;
         critic_dims.push(1);
         let actor = build_mlp(&actor_dims, &vb, "actor", 0.01)?;
         let critic = build_mlp(&critic_dims, &vb, "critic", 1.0)?;
-        vb.get_with_hints(
-            low.len(),
-            "log_std",
-            candle_nn::Init::Const(cfg.init_log_std),
-        )?;
+        vb.get_with_hints(low.len(), "log_std", candle_nn::Init::Const(init_log_std))?;
         let log_std = varmap
             .data()
             .lock()
@@ -272,8 +324,112 @@ impl ActorCritic {
             norm: RunningNorm::new(obs_dim),
             act_low: low.to_vec(),
             act_high: high.to_vec(),
+            hidden: hidden.to_vec(),
+            trained_steps: 0,
             device,
         })
+    }
+
+    /// The agent's settings, as [`ActorCritic::save`] writes them.
+    pub fn config(&self) -> AgentConfig {
+        AgentConfig {
+            obs_dim: self.norm.mean.len(),
+            hidden: self.hidden.clone(),
+            act_low: self.act_low.clone(),
+            act_high: self.act_high.clone(),
+            norm: self.norm.clone(),
+            trained_steps: self.trained_steps,
+            olx_version: crate::checkpoint::olx_version(),
+        }
+    }
+
+    /// Observation features the agent takes.
+    pub fn obs_dim(&self) -> usize {
+        self.norm.mean.len()
+    }
+
+    /// Environment steps it was trained for.
+    pub fn trained_steps(&self) -> usize {
+        self.trained_steps
+    }
+
+    /// Writes the agent into folder `dir` ([`AGENT_WEIGHTS`] and [`AGENT_CONFIG`]), replacing
+    /// it atomically: a crash leaves the old folder or the new one. Errors with
+    /// [`PolicyError::Io`] or [`PolicyError::CorruptFile`] naming the file that failed.
+    pub fn save(&self, dir: &Path) -> Result<()> {
+        let weights: HashMap<String, Tensor> = self
+            .varmap
+            .data()
+            .lock()
+            .expect("varmap lock")
+            .iter()
+            .map(|(k, v)| (k.clone(), v.as_tensor().clone()))
+            .collect();
+        let json = serde_json::to_string_pretty(&self.config()).expect("a config serializes");
+        write_dir_atomic(dir, |tmp| {
+            let p = tmp.join(AGENT_WEIGHTS);
+            candle_core::safetensors::save(&weights, &p).map_err(|e| PolicyError::CorruptFile {
+                path: p.clone(),
+                message: format!("writing failed: {e}"),
+            })?;
+            let p = tmp.join(AGENT_CONFIG);
+            std::fs::write(&p, &json).map_err(|e| PolicyError::io(&p, e))
+        })
+    }
+
+    /// Loads an agent saved by [`ActorCritic::save`]. Errors: [`PolicyError::MissingFile`]
+    /// for a folder without its files, [`PolicyError::CorruptFile`] for unreadable JSON or
+    /// weights or settings that do not fit together, [`PolicyError::MissingTensor`] and
+    /// [`PolicyError::TensorShapeMismatch`] for weights of another network.
+    pub fn load(dir: &Path) -> Result<Self> {
+        let p = dir.join(AGENT_CONFIG);
+        if !p.is_file() {
+            return Err(PolicyError::MissingFile {
+                dir: dir.to_path_buf(),
+                file: AGENT_CONFIG.into(),
+            });
+        }
+        let text = std::fs::read_to_string(&p).map_err(|e| PolicyError::io(&p, e))?;
+        let cfg: AgentConfig =
+            serde_json::from_str(&text).map_err(|e| PolicyError::CorruptFile {
+                path: p.clone(),
+                message: e.to_string(),
+            })?;
+        let bad = |message: String| PolicyError::CorruptFile {
+            path: p.clone(),
+            message,
+        };
+        if cfg.act_low.is_empty() || cfg.act_low.len() != cfg.act_high.len() {
+            return Err(bad(format!(
+                "action bounds of lengths {} and {}",
+                cfg.act_low.len(),
+                cfg.act_high.len()
+            )));
+        }
+        if cfg.obs_dim == 0
+            || cfg.norm.mean.len() != cfg.obs_dim
+            || cfg.norm.var.len() != cfg.obs_dim
+        {
+            return Err(bad(format!(
+                "a normalizer of {} means and {} variances for {} features",
+                cfg.norm.mean.len(),
+                cfg.norm.var.len(),
+                cfg.obs_dim
+            )));
+        }
+        let mut agent = Self::new(
+            cfg.obs_dim,
+            &cfg.act_low,
+            &cfg.act_high,
+            &cfg.hidden,
+            0.0,
+            0,
+        )?;
+        let tensors = read_tensors(dir, AGENT_WEIGHTS, &agent.device)?;
+        load_into_varmap(&agent.varmap, &tensors, &dir.join(AGENT_WEIGHTS), "")?;
+        agent.norm = cfg.norm;
+        agent.trained_steps = cfg.trained_steps;
+        Ok(agent)
     }
 
     /// Parameters of the actor, the critic and the log standard deviation.
@@ -331,7 +487,7 @@ impl ActorCritic {
     }
 }
 
-/// Trains a PPO agent on `envs` (all the same task; stepped in turn each control step) with
+/// Trains a PPO agent on `envs` (all the same task; stepped in parallel each control step) with
 /// the observation features `features(obs)` and the reward `reward(obs_after, step)` (see the
 /// module docs). `on_iteration` sees each iteration's record as it ends (for a progress line
 /// or a curve).
@@ -348,9 +504,9 @@ pub fn train_ppo<E, F, R>(
     mut on_iteration: impl FnMut(&PpoIteration),
 ) -> Result<(ActorCritic, PpoReport)>
 where
-    E: Env,
-    F: Fn(&Observation) -> Vec<f32>,
-    R: Fn(&Observation, &Step) -> f64,
+    E: Env + Send,
+    F: Fn(&Observation) -> Vec<f32> + Sync,
+    R: Fn(&Observation, &Step) -> f64 + Sync,
 {
     let n_envs = envs.len();
     if n_envs == 0 || cfg.n_steps == 0 || cfg.epochs == 0 || cfg.minibatches == 0 {
@@ -385,7 +541,14 @@ where
             "no observation features",
         ));
     }
-    let mut agent = ActorCritic::new(obs_dim, &low, &high, cfg)?;
+    let mut agent = ActorCritic::new(
+        obs_dim,
+        &low,
+        &high,
+        &cfg.hidden,
+        cfg.init_log_std,
+        cfg.seed,
+    )?;
     let params: std::collections::BTreeMap<String, Var> = agent
         .varmap
         .data()
@@ -446,10 +609,22 @@ where
             let value: Vec<f32> = mlp(&x, &agent.critic)?.flatten_all()?.to_vec1()?;
             let u_rows: Vec<f32> = u.flatten_all()?.to_vec1()?;
             b_obs.extend(x.flatten_all()?.to_vec1::<f32>()?);
-            for (i, env) in envs.iter_mut().enumerate() {
-                let ui = &u_rows[i * act_dim..(i + 1) * act_dim];
-                let step = env.step(&agent.to_env(ui))?;
-                let mut r = reward(&step.obs, &step);
+            let actions: Vec<Vec<f64>> = u_rows
+                .chunks_exact(act_dim)
+                .map(|u| agent.to_env(u))
+                .collect();
+            let stepped: Vec<Result<(Step, f64)>> = envs
+                .par_iter_mut()
+                .zip(actions.par_iter())
+                .map(|(env, a)| {
+                    let step = env.step(a)?;
+                    let r = reward(&step.obs, &step);
+                    Ok((step, r))
+                })
+                .collect();
+            let mut resets = Vec::new();
+            for (i, s) in stepped.into_iter().enumerate() {
+                let (step, mut r) = s?;
                 ep_return[i] += r;
                 if step.truncated && !step.success {
                     // A time limit is not a terminal state: bootstrap from the critic.
@@ -466,11 +641,23 @@ where
                     successes += step.success as usize;
                     returns += ep_return[i];
                     ep_return[i] = 0.0;
-                    obs[i] = env.reset(next_seed)?;
+                    // Seeds go to the ended episodes in environment order.
+                    resets.push((i, next_seed));
                     next_seed += 1;
-                } else {
-                    obs[i] = step.obs;
                 }
+                obs[i] = step.obs;
+            }
+            let fresh: Vec<Result<(usize, Observation)>> = envs
+                .par_iter_mut()
+                .enumerate()
+                .filter_map(|(i, env)| {
+                    let seed = resets.iter().find(|(j, _)| *j == i)?.1;
+                    Some(env.reset(seed).map(|o| (i, o)).map_err(PolicyError::from))
+                })
+                .collect();
+            for f in fresh {
+                let (i, o) = f?;
+                obs[i] = o;
             }
             b_u.extend(u_rows);
             b_logp.extend(logp);
@@ -576,6 +763,7 @@ where
             epochs_run,
             elapsed_s: started.elapsed().as_secs_f64(),
         };
+        agent.trained_steps = steps;
         on_iteration(&it);
         let out_of_time = cfg.time_limit_s.is_some_and(|t| it.elapsed_s >= t);
         report.iterations.push(it);

@@ -6,9 +6,11 @@
 use olx::catalog::{ExpertName, TaskName};
 use olx::demos::{generate_demos, DemosConfig};
 use olx::training::{train_policy, NetSettings, TrainJobConfig};
+use std::io::Read;
 use std::net::TcpListener;
 use std::path::{Path, PathBuf};
-use std::process::Command;
+use std::process::{Command, Stdio};
+use std::time::{Duration, Instant};
 
 const SCRIPT: &str = concat!(env!("CARGO_MANIFEST_DIR"), "/scripts/slurm_local.sh");
 
@@ -58,18 +60,60 @@ impl Drop for Cluster {
     }
 }
 
-/// Runs `olx` in `cwd` against the cluster at `conf`: (success, stdout, stderr).
+/// Runs `olx` in `cwd` against the cluster at `conf`: (success, stdout, stderr). A run past
+/// 5 minutes (a job left pending by a node that went down, say) is killed and fails the test
+/// rather than hang the suite.
 fn olx(cwd: &Path, conf: Option<&Path>, args: &[&str]) -> (bool, String, String) {
     let mut cmd = Command::new(env!("CARGO_BIN_EXE_olx"));
-    cmd.current_dir(cwd).args(args);
+    cmd.current_dir(cwd)
+        .args(args)
+        .stdout(Stdio::piped())
+        .stderr(Stdio::piped());
     if let Some(c) = conf {
         cmd.env("SLURM_CONF", c);
     }
-    let out = cmd.output().expect("run olx");
+    let mut child = cmd.spawn().expect("run olx");
+    let read = |pipe: Option<Box<dyn Read + Send>>| {
+        std::thread::spawn(move || {
+            let mut s = String::new();
+            if let Some(mut p) = pipe {
+                let _ = p.read_to_string(&mut s);
+            }
+            s
+        })
+    };
+    let out = read(
+        child
+            .stdout
+            .take()
+            .map(|p| Box::new(p) as Box<dyn Read + Send>),
+    );
+    let err = read(
+        child
+            .stderr
+            .take()
+            .map(|p| Box::new(p) as Box<dyn Read + Send>),
+    );
+    let started = Instant::now();
+    let status = loop {
+        if let Some(s) = child.try_wait().expect("wait for olx") {
+            break s;
+        }
+        if started.elapsed() > Duration::from_secs(300) {
+            let _ = child.kill();
+            let _ = child.wait();
+            panic!(
+                "olx {args:?} ran past 5 minutes and was killed:\n{}{}",
+                out.join().unwrap_or_default(),
+                err.join().unwrap_or_default()
+            );
+        }
+        std::thread::sleep(Duration::from_millis(100));
+    };
     (
-        out.status.success(),
-        String::from_utf8_lossy(&out.stdout).into_owned(),
-        String::from_utf8_lossy(&out.stderr).into_owned(),
+        status.success(),
+        out.join().unwrap_or_default(),
+        err.join().unwrap_or_default(),
     )
 }
 

@@ -8,7 +8,9 @@
 //! is trained on and the features it is evaluated on come from one definition. An
 //! [`ExpertName`] (`"markovian"`, `"non_markovian"`) gives the task's scripted expert; the
 //! non-Markovian expert's injections come from a config's `[non_markovian]` table
-//! ([`Injections`]), read as the chosen task's own injection config.
+//! ([`Injections`]), read as the chosen task's own injection config. `"ppo"` names Push-T's
+//! trained reinforcement-learning expert, loaded from its agent's folder
+//! ([`TaskExpert::ppo`]).
 //!
 //! ```
 //! use olx::catalog::{ExpertName, TaskName};
@@ -28,6 +30,7 @@
 //! ```
 
 use crate::eval::{ObsField, PolicyInputs};
+use crate::ppo_expert::{PpoExpert, PpoJobError};
 use olx_core::env::{Env, EnvError, EnvSpec, EnvState, Observation, Step};
 use olx_core::mj::Model;
 use olx_experts::baggie::{
@@ -53,6 +56,7 @@ use olx_tasks::pusht::{self, ImageObsConfig, PushT, PushTConfig, Variant};
 use serde::de::DeserializeOwned;
 use serde::{Deserialize, Serialize};
 use std::fmt;
+use std::path::Path;
 use std::str::FromStr;
 use std::sync::{Arc, OnceLock};
 
@@ -589,7 +593,7 @@ impl FromStr for TaskName {
     }
 }
 
-/// A scripted expert known by name.
+/// An expert known by name: a scripted one, or Push-T's trained PPO agent.
 #[derive(Debug, Clone, Copy, PartialEq, Eq, Hash, PartialOrd, Ord, Serialize, Deserialize)]
 #[serde(rename_all = "snake_case")]
 pub enum ExpertName {
@@ -601,10 +605,21 @@ pub enum ExpertName {
     /// [`NonMarkovianOneLegConfig`] and, for Kitchen, sticky transitions and pauses with the
     /// plan hidden from the policy, [`NonMarkovianKitchenConfig`]).
     NonMarkovian,
+    /// Push-T's reinforcement-learning expert (Markovian): a PPO agent trained by `olx ppo`
+    /// ([`crate::ppo_expert`]), loaded from its folder, so it is built by
+    /// [`TaskExpert::ppo`] rather than [`ExpertName::make_with`].
+    Ppo,
 }
 
-/// Every expert name.
+/// The scripted experts, which every task has (the default experts of experiment grids).
 pub const EXPERTS: [ExpertName; 2] = [ExpertName::Markovian, ExpertName::NonMarkovian];
+
+/// Every expert name a config may give.
+const EXPERT_NAMES: [ExpertName; 3] = [
+    ExpertName::Markovian,
+    ExpertName::NonMarkovian,
+    ExpertName::Ppo,
+];
 
 /// A config's `[non_markovian]` table: the injections of the non-Markovian expert of the
 /// config's task, kept as written and read as that task's own config when the expert is
@@ -650,6 +665,9 @@ pub enum ExpertConfigError {
         /// MuJoCo's message.
         message: String,
     },
+    /// The PPO expert is a trained agent: it is loaded from its folder.
+    #[error("the ppo expert is loaded from a trained agent: set `ppo_agent` to the folder `olx ppo` wrote (its `agent`)")]
+    NeedsAgent,
 }
 
 /// The Kitchen model shared by its envs and experts.
@@ -688,6 +706,7 @@ impl ExpertName {
         match self {
             Self::Markovian => "markovian",
             Self::NonMarkovian => "non_markovian",
+            Self::Ppo => "ppo",
         }
     }
 
@@ -700,13 +719,17 @@ impl ExpertName {
 
     /// A fresh expert for `task`; `injections` configures the injections of
     /// [`ExpertName::NonMarkovian`] (ignored by the others). Errors when they do not parse
-    /// as the task's injection config or are out of range, and with
-    /// [`ExpertConfigError::Model`] if the Kitchen model does not load.
+    /// as the task's injection config or are out of range, with
+    /// [`ExpertConfigError::Model`] if the Kitchen model does not load, and with
+    /// [`ExpertConfigError::NeedsAgent`] for [`ExpertName::Ppo`] (see [`TaskExpert::ppo`]).
     pub fn make_with(
         self,
         task: TaskName,
         injections: &Injections,
     ) -> Result<TaskExpert, ExpertConfigError> {
+        if self == Self::Ppo {
+            return Err(ExpertConfigError::NeedsAgent);
+        }
         let nm = matches!(self, Self::NonMarkovian);
         Ok(match task {
             TaskName::PushTM | TaskName::PushTD => {
@@ -775,13 +798,13 @@ impl fmt::Display for ExpertName {
 impl FromStr for ExpertName {
     type Err = UnknownName;
     fn from_str(s: &str) -> Result<Self, UnknownName> {
-        EXPERTS
+        EXPERT_NAMES
             .into_iter()
             .find(|t| t.as_str() == s)
             .ok_or_else(|| UnknownName {
                 kind: "expert",
                 name: s.to_string(),
-                known: EXPERTS.map(ExpertName::as_str).join(", "),
+                known: EXPERT_NAMES.map(ExpertName::as_str).join(", "),
             })
     }
 }
@@ -814,11 +837,21 @@ pub enum TaskExpert {
     BaggieMarkovian(Box<BaggieExpert>),
     /// The non-Markovian SlipIntoBaggie expert (latent shakes and pauses).
     BaggieNonMarkovian(Box<NonMarkovianBaggieExpert>),
+    /// Push-T's PPO agent.
+    Ppo(Box<PpoExpert>),
 }
 
 impl TaskExpert {
+    /// The PPO expert of `task` from the agent folder `agent` (written by `olx ppo`). Errors
+    /// as [`PpoExpert::load`]: a task other than Push-T, a missing or corrupt agent, or one
+    /// trained for another task's features.
+    pub fn ppo(task: TaskName, agent: &Path) -> Result<Self, PpoJobError> {
+        Ok(Self::Ppo(Box::new(PpoExpert::load(task, agent)?)))
+    }
+
     /// The expert's configuration as JSON, for the per-episode dataset metadata (the
-    /// injections of a non-Markovian expert; `{}` for a Markovian one).
+    /// injections of a non-Markovian expert; the agent's folder and training steps for the
+    /// PPO expert; `{}` for a Markovian one).
     pub fn config_json(&self) -> serde_json::Value {
         match self {
             Self::PushMarkovian(_)
@@ -833,6 +866,7 @@ impl TaskExpert {
             Self::KitchenNonMarkovian(e) => serde_json::to_value(e.config()).unwrap_or_default(),
             Self::PillNonMarkovian(e) => serde_json::to_value(e.injections()).unwrap_or_default(),
             Self::BaggieNonMarkovian(e) => serde_json::to_value(e.injections()).unwrap_or_default(),
+            Self::Ppo(e) => e.config_json(),
         }
     }
 
@@ -850,6 +884,7 @@ impl TaskExpert {
             Self::PillNonMarkovian(e) => e.as_ref(),
             Self::BaggieMarkovian(e) => e.as_ref(),
             Self::BaggieNonMarkovian(e) => e.as_ref(),
+            Self::Ppo(e) => e.as_ref(),
         }
     }
 
@@ -867,6 +902,7 @@ impl TaskExpert {
             Self::PillNonMarkovian(e) => e.as_mut(),
             Self::BaggieMarkovian(e) => e.as_mut(),
             Self::BaggieNonMarkovian(e) => e.as_mut(),
+            Self::Ppo(e) => e.as_mut(),
         }
     }
 }
@@ -924,9 +960,16 @@ mod tests {
                         assert!(json.get("shake_probability").is_some(), "{json}")
                     }
                     ExpertName::NonMarkovian => assert!(json.get("sticky").is_some(), "{json}"),
+                    ExpertName::Ppo => unreachable!("not a scripted expert"),
                 }
             }
         }
+        // The PPO expert is a trained agent, named but loaded from its folder.
+        let ppo: ExpertName = "ppo".parse().unwrap();
+        let err = ppo
+            .make_with(TaskName::PushTM, &Injections::default())
+            .unwrap_err();
+        assert!(err.to_string().contains("ppo_agent"), "{err}");
         let mut bad = NonMarkovianConfig::default();
         bad.latent_plan.contact_sigma = -1.0;
         let bad = Injections::of(TaskName::PushTM, &bad).unwrap();

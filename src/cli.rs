@@ -1,6 +1,6 @@
 //! The `olx` command-line tool: `demos`, `train`, `sweep`, `eval`, `plot`, `quickstart`,
-//! `experiment`, `dagger`, `teleop`, `export-dp`, `import-dp`, `export-lerobot`, `import-lerobot`, and `sweep-point`/`sweep-merge` (the steps
-//! of a SLURM sweep).
+//! `experiment`, `dagger`, `teleop`, `ppo`, `export-dp`, `import-dp`, `export-lerobot`,
+//! `import-lerobot`, and `sweep-point`/`sweep-merge` (the steps of a SLURM sweep).
 //!
 //! Every job command reads a TOML config whose fields all have defaults, in three layers:
 //! the built-in defaults, then the file given with `--config`, then each `--set key=value`
@@ -17,6 +17,8 @@
 //! olx sweep --config sweep.toml --slurm --set slurm.partition=cpu   # a SLURM job array
 //! olx plot  results/sweep
 //! olx quickstart
+//! olx ppo   --set minutes=50 --set out=results/ppo
+//! olx demos --set expert=ppo --set ppo_agent=results/ppo/agent --set out=demos/ppo.zarr
 //! olx export-dp --checkpoint runs/m/checkpoints --out export/dp
 //! olx import-dp --set src=pusht_cchi_v7_replay.zarr --set out=demos/pusht_dp.zarr
 //! olx export-lerobot --set src=demos/m.zarr --set out=lerobot/m --set lerobot.task='push the T'
@@ -88,13 +90,14 @@ pub fn init_threads() {
 /// The subcommands.
 #[derive(Debug, Subcommand)]
 pub enum Command {
-    /// Generate scripted-expert demos of a task into a Zarr store.
+    /// Generate expert demos of a task into a Zarr store.
     ///
-    /// Keys: task ("pusht-m" | "pusht-d" | "gear-insertion" | "furniture-one-leg" | "kitchen"),
-    /// expert ("markovian" | "non_markovian"), episodes (successful episodes kept), seed_base,
-    /// max_attempts, threads, out, if_exists ("error" | "reuse" | "overwrite"), [non_markovian]
-    /// (the injections), [noise] (std, clean_fraction: executed-action noise, clean actions
-    /// recorded).
+    /// Keys: task ("pusht-m" | "pusht-d" | "gear-insertion" | "furniture-one-leg" | "kitchen"
+    /// | "single-pill-dispense" | "slip-into-baggie"), expert ("markovian" | "non_markovian" |
+    /// "ppo"), ppo_agent (the `agent` folder of `olx ppo`, for expert "ppo"), episodes
+    /// (successful episodes kept), keep_failures, seed_base, max_attempts, threads, out,
+    /// if_exists ("error" | "reuse" | "overwrite"), [non_markovian] (the injections), [noise]
+    /// (std, clean_fraction: executed-action noise, clean actions recorded).
     Demos(ConfigArgs),
     /// Train a Diffusion Policy on a demo store.
     ///
@@ -147,6 +150,14 @@ pub enum Command {
     /// max_rollouts, corrections, tries, [gate] (threshold, persist, back_off),
     /// finetune_steps, rollout_seed_base.
     Dagger(ConfigArgs),
+    /// Train Push-T's PPO expert on state from parallel environments (ManiSkill's dense
+    /// reward), save the agent, write the learning curve and evaluate it deterministically.
+    ///
+    /// Keys: task ("pusht-m" | "pusht-d"), out, n_envs, minutes, eval_episodes,
+    /// eval_seed_base, threads, [ppo] (total_steps, n_steps, epochs, minibatches, gamma,
+    /// gae_lambda, clip, lr, ent_coef, vf_coef, max_grad_norm, target_kl, hidden,
+    /// init_log_std, seed, seed_base).
+    Ppo(ConfigArgs),
     /// Export a checkpoint's FiLM U-Net under diffusion_policy's `ConditionalUnet1D` parameter
     /// names (`unet.safetensors`, `unet.json` with its constructor arguments, the normalizer
     /// and scheduler, and `unet_reference.safetensors`); check it with
@@ -684,6 +695,26 @@ pub fn run(cli: Cli) -> Result<(), Box<dyn std::error::Error>> {
                 r.out.display()
             );
         }
+        Command::Ppo(a) => {
+            let Some(cfg) = job_config::<crate::ppo_expert::PpoJobConfig>(&a)? else {
+                return Ok(());
+            };
+            let r = crate::ppo_expert::train_ppo_expert(&cfg)?;
+            println!(
+                "PPO on {}: {} steps in {:.1} min ({} envs); deterministic success on {} held-out seeds {}; agent in {}, curve in {}",
+                r.task,
+                r.steps,
+                r.train_s / 60.0,
+                cfg.n_envs,
+                cfg.eval_episodes,
+                r.success,
+                r.agent.display(),
+                r.curve.display()
+            );
+            if let Some(e) = &r.plot_error {
+                println!("  (no curve plot: {e})");
+            }
+        }
         Command::ExportLerobot(a) => {
             let Some(cfg) = job_config::<ExportLeRobotConfig>(&a)? else {
                 return Ok(());
@@ -843,5 +874,6 @@ mod tests {
         check::<ExportLeRobotConfig>();
         check::<crate::teleop::TeleopConfig>();
         check::<ImportLeRobotConfig>();
+        check::<crate::ppo_expert::PpoJobConfig>();
     }
 }

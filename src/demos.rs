@@ -15,7 +15,8 @@
 //! # Ok::<(), olx::demos::DemosError>(())
 //! ```
 
-use crate::catalog::{ExpertConfigError, ExpertName, Injections, TaskName};
+use crate::catalog::{ExpertConfigError, ExpertName, Injections, TaskExpert, TaskName};
+use crate::ppo_expert::PpoJobError;
 use olx_core::dataset::{DatasetError, Episode, EpisodeMeta, EpisodeStore, Schema};
 use olx_core::env::EnvError;
 use olx_experts::noise::{ExecutionNoise, NoiseConfigError};
@@ -64,6 +65,13 @@ pub struct DemosConfig {
     /// "Record clean, execute noisy": Gaussian noise on the executed actions, the expert's
     /// clean action recorded (default `None`: no noise). See `olx_experts::noise`.
     pub noise: Option<ExecutionNoise>,
+    /// The agent folder of the `ppo` expert (`<out>/agent` of `olx ppo`; required by that
+    /// expert, ignored by the others).
+    pub ppo_agent: Option<PathBuf>,
+    /// Keep every attempted episode, failed ones too, each with its success in the metadata
+    /// (default false: the first `episodes` successes only). `episodes` then counts every
+    /// episode kept.
+    pub keep_failures: bool,
 }
 
 impl Default for DemosConfig {
@@ -79,6 +87,20 @@ impl Default for DemosConfig {
             if_exists: IfExists::Error,
             non_markovian: Injections::default(),
             noise: None,
+            ppo_agent: None,
+            keep_failures: false,
+        }
+    }
+}
+
+impl DemosConfig {
+    /// The configured expert: the scripted one with its injections, or the PPO agent loaded
+    /// from `ppo_agent`. Errors with [`DemosError::Expert`] for bad injections or a `ppo`
+    /// expert without `ppo_agent`, and [`DemosError::Ppo`] for an agent that does not load.
+    pub fn make_expert(&self) -> Result<TaskExpert, DemosError> {
+        match (self.expert, &self.ppo_agent) {
+            (ExpertName::Ppo, Some(dir)) => Ok(TaskExpert::ppo(self.task, dir)?),
+            (e, _) => Ok(e.make_with(self.task, &self.non_markovian)?),
         }
     }
 }
@@ -143,6 +165,9 @@ pub enum DemosError {
     /// The non-Markovian expert's config is invalid.
     #[error("demos config: non_markovian: {0}")]
     Expert(#[from] ExpertConfigError),
+    /// The PPO expert's agent does not load or does not fit the task.
+    #[error("demos config: ppo_agent: {0}")]
+    Ppo(#[from] PpoJobError),
     /// The execution noise does not fit the task's action.
     #[error("demos config: noise: {0}")]
     Noise(#[from] NoiseConfigError),
@@ -241,8 +266,8 @@ pub fn generate_demos(cfg: &DemosConfig) -> Result<DemosReport, DemosError> {
     if let Some(noise) = &cfg.noise {
         noise.validate(cfg.task.action_dim())?;
     }
-    // Bad injections fail before anything is touched.
-    cfg.expert.make_with(cfg.task, &cfg.non_markovian)?;
+    // Bad injections or a missing agent fail before anything is touched.
+    cfg.make_expert()?;
     let started = Instant::now();
     let out = &cfg.out;
     let target = if out.exists() {
@@ -316,13 +341,25 @@ fn reuse(cfg: &DemosConfig, started: Instant) -> Result<DemosReport, DemosError>
             m.expert
         )));
     }
-    let want_cfg = cfg
-        .expert
-        .make_with(cfg.task, &cfg.non_markovian)?
-        .config_json();
+    let want_cfg = cfg.make_expert()?.config_json();
     if store.metas().iter().any(|m| m.expert_config != want_cfg) {
         return Err(mismatch(
             "its expert settings differ from the config's `non_markovian` table".into(),
+        ));
+    }
+    let kept_failures = |m: &EpisodeMeta| {
+        m.extra
+            .get("keep_failures")
+            .and_then(|v| v.as_bool())
+            .unwrap_or(false)
+    };
+    if store
+        .metas()
+        .iter()
+        .any(|m| kept_failures(m) != cfg.keep_failures)
+    {
+        return Err(mismatch(
+            "its episodes were kept with another `keep_failures` setting".into(),
         ));
     }
     let want_noise = noise_json(cfg);
@@ -389,54 +426,74 @@ fn write_store(cfg: &DemosConfig, path: &Path) -> Result<(usize, usize), DemosEr
     bar.set_prefix(format!("{} {}", cfg.task, cfg.expert));
     let label = expert_label(cfg.task, cfg.expert);
     // Validated once; every worker builds its own from the same settings (each is reset per
-    // episode), so the build cannot fail there.
-    let config_json = cfg
-        .expert
-        .make_with(cfg.task, &cfg.non_markovian)?
-        .config_json();
-    let make_expert = || {
-        cfg.expert
+    // episode), so the build cannot fail there. The PPO agent is loaded once and shared.
+    let proto = cfg.make_expert()?;
+    let config_json = proto.config_json();
+    let ppo = match &proto {
+        TaskExpert::Ppo(e) => Some(e.clone()),
+        _ => None,
+    };
+    let make_expert = || match &ppo {
+        Some(e) => TaskExpert::Ppo(e.clone()),
+        None => cfg
+            .expert
             .make_with(cfg.task, &cfg.non_markovian)
-            .expect("built above from the same settings")
+            .expect("built above from the same settings"),
     };
     let (mut attempts, mut kept, mut steps) = (0usize, 0usize, 0usize);
     while kept < cfg.episodes && attempts < max_attempts {
-        let n = chunk.min(max_attempts - attempts);
+        let mut n = chunk.min(max_attempts - attempts);
+        if cfg.keep_failures {
+            // Every episode is kept: attempt no more than are still wanted.
+            n = n.min(cfg.episodes - kept);
+        }
         let seeds: Vec<u64> = (attempts..attempts + n)
             .map(|i| cfg.seed_base.wrapping_add(i as u64))
             .collect();
-        let batch = olx_experts::demos::generate_with(
-            &seeds,
-            || {
-                cfg.task
-                    .make_env_with(None, cfg.task.demo_max_steps(cfg.expert))
-            },
-            make_expert,
-            cfg.noise.as_ref(),
-        )?;
+        let make_env = || {
+            cfg.task
+                .make_env_with(None, cfg.task.demo_max_steps(cfg.expert))
+        };
+        let episodes = if cfg.keep_failures {
+            olx_experts::demos::run_all(&seeds, make_env, make_expert, cfg.noise.as_ref())?
+                .into_iter()
+                .map(|(ep, _)| ep)
+                .collect()
+        } else {
+            olx_experts::demos::generate_with(&seeds, make_env, make_expert, cfg.noise.as_ref())?
+                .episodes
+        };
         attempts += n;
-        for ep in &batch.episodes {
+        for ep in &episodes {
             if kept == cfg.episodes {
                 break;
+            }
+            let mut extra = serde_json::json!({
+                "task": cfg.task,
+                "steps": ep.outcome.steps,
+                "execution_noise": noise_json(cfg),
+                "seed_base": cfg.seed_base,
+            });
+            if cfg.keep_failures {
+                extra["keep_failures"] = true.into();
             }
             let meta = EpisodeMeta {
                 seed: ep.outcome.seed,
                 expert: label.clone(),
                 expert_config: config_json.clone(),
-                success: true,
-                extra: serde_json::json!({
-                    "task": cfg.task,
-                    "steps": ep.outcome.steps,
-                    "execution_noise": noise_json(cfg),
-                    "seed_base": cfg.seed_base,
-                }),
+                success: ep.outcome.success,
+                extra,
             };
             store.append_episode(&to_dataset_episode(cfg.task, &schema, ep, meta)?)?;
             kept += 1;
             steps += ep.actions.len();
             bar.inc(1);
         }
-        bar.set_message(format!("{kept}/{attempts} successful"));
+        bar.set_message(if cfg.keep_failures {
+            format!("{kept}/{attempts} kept")
+        } else {
+            format!("{kept}/{attempts} successful")
+        });
     }
     bar.finish_and_clear();
     if kept < cfg.episodes {

@@ -22,6 +22,7 @@ pub mod eval;
 pub mod evaluate;
 pub mod experiment;
 pub mod plot;
+pub mod ppo_expert;
 mod progress;
 pub mod quickstart;
 pub mod report;

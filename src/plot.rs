@@ -1,5 +1,6 @@
 //! Success-horizon plots: success rate against execution horizon `T_exec`, one curve per policy,
-//! with 95% Wilson interval bars. PNG and SVG, headless (the font ships with olx).
+//! with 95% Wilson interval bars; and learning curves ([`plot_learning_curve`]). PNG and SVG,
+//! headless (the font ships with olx).
 //!
 //! ```no_run
 //! use olx::plot::plot_success_horizon;
@@ -65,6 +66,40 @@ pub fn plot_success_horizon(
     if points.is_empty() {
         return Err(PlotError::Empty);
     }
+    write_png_svg(
+        stem,
+        |root| draw(root, points, title),
+        |root| draw(root, points, title),
+    )
+}
+
+/// Draws a learning curve, `(environment steps, success rate)` per training iteration (NaN
+/// rates, iterations in which no episode ended, are left out), to `<stem>.png` and `.svg`
+/// like [`plot_success_horizon`]. Errors when no point has a rate, or a file cannot be drawn
+/// or written.
+pub fn plot_learning_curve(
+    points: &[(f64, f64)],
+    title: &str,
+    stem: &Path,
+) -> Result<(PathBuf, PathBuf), PlotError> {
+    let xy: Vec<(f64, f64)> = points.iter().copied().filter(|p| p.1.is_finite()).collect();
+    if xy.is_empty() {
+        return Err(PlotError::Empty);
+    }
+    write_png_svg(
+        stem,
+        |root| draw_curve(root, &xy, title),
+        |root| draw_curve(root, &xy, title),
+    )
+}
+
+/// Renders a 900×600 plot to `<stem>.png` with `png` and `<stem>.svg` with `svg`, each into a
+/// temporary file renamed when complete.
+fn write_png_svg(
+    stem: &Path,
+    png_draw: impl FnOnce(&DrawingArea<BitMapBackend, Shift>) -> Result<(), String>,
+    svg_draw: impl FnOnce(&DrawingArea<SVGBackend, Shift>) -> Result<(), String>,
+) -> Result<(PathBuf, PathBuf), PlotError> {
     register_font();
     if let Some(dir) = stem.parent().filter(|d| !d.as_os_str().is_empty()) {
         std::fs::create_dir_all(dir).map_err(|source| PlotError::Io {
@@ -90,12 +125,12 @@ pub fn plot_success_horizon(
     let (png_tmp, svg_tmp) = (tmp(&png), tmp(&svg));
     {
         let root = BitMapBackend::new(&png_tmp, (900, 600)).into_drawing_area();
-        draw(&root, points, title).map_err(draw_err(&png))?;
+        png_draw(&root).map_err(draw_err(&png))?;
         root.present().map_err(|e| draw_err(&png)(e.to_string()))?;
     }
     {
         let root = SVGBackend::new(&svg_tmp, (900, 600)).into_drawing_area();
-        draw(&root, points, title).map_err(draw_err(&svg))?;
+        svg_draw(&root).map_err(draw_err(&svg))?;
         root.present().map_err(|e| draw_err(&svg)(e.to_string()))?;
     }
     for (from, to) in [(&png_tmp, &png), (&svg_tmp, &svg)] {
@@ -178,6 +213,38 @@ fn draw<DB: DrawingBackend>(
     Ok(())
 }
 
+fn draw_curve<DB: DrawingBackend>(
+    root: &DrawingArea<DB, Shift>,
+    xy: &[(f64, f64)],
+    title: &str,
+) -> Result<(), String> {
+    let e = |x: DrawingAreaErrorKind<DB::ErrorType>| x.to_string();
+    root.fill(&WHITE).map_err(e)?;
+    let max_x = xy.iter().map(|p| p.0).fold(1.0, f64::max);
+    let mut chart = ChartBuilder::on(root)
+        .caption(title, ("sans-serif", 26))
+        .margin(20)
+        .x_label_area_size(50)
+        .y_label_area_size(60)
+        .build_cartesian_2d(0f64..max_x, 0f64..1.0)
+        .map_err(e)?;
+    chart
+        .configure_mesh()
+        .x_desc("environment steps")
+        .y_desc("success of the episodes ended")
+        .label_style(("sans-serif", 16))
+        .axis_desc_style(("sans-serif", 18))
+        .y_label_formatter(&|y| format!("{:.0}%", 100.0 * y))
+        .x_label_formatter(&|x| format!("{x:.0}"))
+        .draw()
+        .map_err(e)?;
+    let color = Palette99::pick(0).to_rgba();
+    chart
+        .draw_series(LineSeries::new(xy.to_vec(), color.stroke_width(2)))
+        .map_err(e)?;
+    Ok(())
+}
+
 #[cfg(test)]
 mod tests {
     use super::*;
@@ -221,6 +288,22 @@ mod tests {
             .map(|e| e.unwrap().file_name().into_string().unwrap())
             .collect();
         assert_eq!(names.len(), 2, "{names:?}");
+    }
+
+    #[test]
+    fn a_learning_curve_skips_iterations_without_episodes() {
+        let dir = tempfile::tempdir().unwrap();
+        let stem = dir.path().join("curve");
+        let pts = [(100.0, f64::NAN), (200.0, 0.25), (300.0, 0.5)];
+        let (png, svg) = plot_learning_curve(&pts, "ppo", &stem).unwrap();
+        assert_eq!(&std::fs::read(&png).unwrap()[1..4], b"PNG");
+        assert!(std::fs::read_to_string(&svg)
+            .unwrap()
+            .contains("environment steps"));
+        assert!(matches!(
+            plot_learning_curve(&[(1.0, f64::NAN)], "t", &stem),
+            Err(PlotError::Empty)
+        ));
     }
 
     #[test]

@@ -206,11 +206,19 @@ pub fn train_ppo_expert(cfg: &PpoJobConfig) -> Result<PpoJobReport, PpoJobError>
     if cfg.n_envs == 0 {
         return Err(invalid("n_envs", "0".into(), "must be at least 1"));
     }
-    if let Some(m) = cfg.minutes.filter(|m| !(*m > 0.0)) {
-        return Err(invalid("minutes", m.to_string(), "must be positive (or unset)"));
+    if let Some(m) = cfg.minutes.filter(|m| m.is_nan() || *m <= 0.0) {
+        return Err(invalid(
+            "minutes",
+            m.to_string(),
+            "must be positive (or unset)",
+        ));
     }
     if cfg.threads == Some(0) {
-        return Err(invalid("threads", "0".into(), "must be at least 1 (or unset)"));
+        return Err(invalid(
+            "threads",
+            "0".into(),
+            "must be at least 1 (or unset)",
+        ));
     }
     let pool = {
         let mut b = rayon::ThreadPoolBuilder::new();
@@ -228,10 +236,7 @@ pub fn train_ppo_expert(cfg: &PpoJobConfig) -> Result<PpoJobReport, PpoJobError>
         ..cfg.ppo.clone()
     };
     let bar = match ppo.time_limit_s {
-        Some(s) => crate::progress::bar(
-            s.ceil() as u64,
-            "ppo {elapsed_precise} [{bar:30}] {msg}",
-        ),
+        Some(s) => crate::progress::bar(s.ceil() as u64, "ppo {elapsed_precise} [{bar:30}] {msg}"),
         None => crate::progress::bar(
             ppo.total_steps as u64,
             "ppo {elapsed_precise} [{bar:30}] {pos}/{len} steps ({per_sec}) {msg}",

@@ -52,7 +52,12 @@ fn a_ppo_agent_trains_saves_and_records_demos_as_an_expert() {
     assert_eq!(first.len(), 2);
     let o1 = env.step(&first).unwrap().obs;
     let a1 = expert.act(&[o0.clone(), o1.clone()]);
-    assert_eq!(a1, PpoExpert::load(TaskName::PushTM, &r.agent).unwrap().act(&[o1]));
+    assert_eq!(
+        a1,
+        PpoExpert::load(TaskName::PushTM, &r.agent)
+            .unwrap()
+            .act(&[o1])
+    );
 
     // Its demos: failures kept (a 64-step agent does not push the T home), the agent
     // recorded per episode, the first action the agent's on the reset observation.

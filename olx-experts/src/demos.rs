@@ -54,23 +54,11 @@ where
     FE: Fn() -> Result<E, EnvError> + Sync,
     FX: Fn() -> X + Sync,
 {
-    let results: Vec<Result<(Episode, bool), EnvError>> = seeds
-        .par_iter()
-        .map_init(
-            || (make_env(), make_expert()),
-            |(env, expert), &seed| match env {
-                Ok(env) => {
-                    run_episode_with(env, expert, seed, noise).map(|ep| (ep, expert.keep_episode()))
-                }
-                Err(e) => Err(e.clone()),
-            },
-        )
-        .collect();
+    let results = run_all(seeds, make_env, make_expert, noise)?;
     let mut episodes = Vec::new();
     let mut discarded = Vec::new();
     let mut attempts = Vec::with_capacity(results.len());
-    for r in results {
-        let (ep, keep) = r?;
+    for (ep, keep) in results {
         attempts.push(ep.outcome.clone());
         match (ep.outcome.success, keep) {
             (true, true) => episodes.push(ep),
@@ -83,6 +71,37 @@ where
         attempts,
         discarded,
     })
+}
+
+/// Runs one episode per seed like [`generate_with`] and returns every episode, successful or
+/// not, in seed order, each with whether the expert accepts it ([`Expert::keep_episode`]).
+/// Same errors.
+pub fn run_all<E, X, FE, FX>(
+    seeds: &[u64],
+    make_env: FE,
+    make_expert: FX,
+    noise: Option<&ExecutionNoise>,
+) -> Result<Vec<(Episode, bool)>, EnvError>
+where
+    E: Env,
+    X: Expert,
+    FE: Fn() -> Result<E, EnvError> + Sync,
+    FX: Fn() -> X + Sync,
+{
+    let results: Vec<Result<(Episode, bool), EnvError>> = seeds
+        .par_iter()
+        .map_init(
+            || (make_env(), make_expert()),
+            |(env, expert), &seed| match env {
+                Ok(env) => {
+                    run_episode_with(env, expert, seed, noise).map(|ep| (ep, expert.keep_episode()))
+                }
+                Err(e) => Err(e.clone()),
+            },
+        )
+        .collect();
+    // Sequentially, so the error returned is the first in seed order.
+    results.into_iter().collect()
 }
 
 #[cfg(test)]

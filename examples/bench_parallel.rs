@@ -3,13 +3,16 @@
 //! ([`olx::eval::SweepConfig::workers`]).
 //!
 //! ```text
-//! cargo run --release --example bench_parallel -- [--steps 300] [--episodes 20]
+//! cargo run --release --example bench_parallel -- [--steps 300] [--episodes 20] [--jobs 2]
 //! ```
 //!
 //! Generates 100 Markovian and 100 non-Markovian Push-T (M) demos into a temporary folder,
 //! trains the quick start's `[32, 64, 128]` FiLM U-Net on each for `--steps` steps, first one
 //! after the other (each on all cores), then both at once (one core each), and sweeps the two
-//! trained policies over `T_exec` ∈ {1, 2, 4, 8} × `--episodes` episodes with one worker
+//! trained policies. With `--jobs N`, N policies train (the two stores in turn, each with its
+//! own seed): on 2 cores an odd N shows how the last run fares once the others are done. It
+//! then sweeps the first two
+//! over `T_exec` ∈ {1, 2, 4, 8} × `--episodes` episodes with one worker
 //! (each policy call on all cores) and with one worker per core. Prints wall times and the
 //! ratios; the sweep tables must agree (they are compared).
 
@@ -39,6 +42,7 @@ fn main() -> Result<(), Box<dyn std::error::Error>> {
     olx::cli::init_threads();
     let steps = arg("--steps", 300) as u64;
     let episodes = arg("--episodes", 20);
+    let n_jobs = arg("--jobs", 2).max(1);
     let cores = std::thread::available_parallelism().map_or(1, |n| n.get());
     let dir = tempfile::tempdir()?;
     let experts = [ExpertName::Markovian, ExpertName::NonMarkovian];
@@ -59,6 +63,14 @@ fn main() -> Result<(), Box<dyn std::error::Error>> {
         tc.train.progress = false;
         jobs.push((expert.as_str().to_string(), tc));
     }
+    let stores = jobs.clone();
+    jobs = (0..n_jobs)
+        .map(|i| {
+            let (name, mut tc) = stores[i % stores.len()].clone();
+            tc.train.seed = tc.train.seed.wrapping_add(i as u64);
+            (format!("{name}{i}"), tc)
+        })
+        .collect();
     let train = |at_once: usize, tag: &str| -> Result<f64, Box<dyn std::error::Error>> {
         let jobs: Vec<_> = jobs
             .iter()
@@ -74,7 +86,7 @@ fn main() -> Result<(), Box<dyn std::error::Error>> {
         }
         Ok(t.elapsed().as_secs_f64())
     };
-    println!("{cores} cores; 2 policies × {steps} training steps");
+    println!("{cores} cores; {n_jobs} policies × {steps} training steps");
     let one_by_one = train(1, "sequential")?;
     let side_by_side = train(cores.min(2), "parallel")?;
     println!("training, one after the other (all cores each): {one_by_one:8.1} s");
@@ -82,8 +94,8 @@ fn main() -> Result<(), Box<dyn std::error::Error>> {
     println!(
         "  speed-up {:.2}× ({:.1} vs {:.1} steps/s in all)",
         one_by_one / side_by_side,
-        2.0 * steps as f64 / side_by_side,
-        2.0 * steps as f64 / one_by_one
+        n_jobs as f64 * steps as f64 / side_by_side,
+        n_jobs as f64 * steps as f64 / one_by_one
     );
 
     let sweep = |workers: usize, tag: &str| -> Result<(f64, String), Box<dyn std::error::Error>> {
@@ -98,14 +110,15 @@ fn main() -> Result<(), Box<dyn std::error::Error>> {
                 n_envs: episodes,
                 workers: Some(workers),
                 print_table: false,
-                policies: experts
+                policies: jobs
                     .iter()
-                    .map(|e| PolicyEntry {
-                        name: e.as_str().to_string(),
+                    .take(2)
+                    .map(|(name, _)| PolicyEntry {
+                        name: name.clone(),
                         checkpoints: vec![dir
                             .path()
                             .join("parallel")
-                            .join(e.as_str())
+                            .join(name)
                             .join("checkpoints")
                             .to_string_lossy()
                             .into_owned()],
@@ -129,7 +142,7 @@ fn main() -> Result<(), Box<dyn std::error::Error>> {
         table_one, table_many,
         "the sweep's results must not depend on the worker count"
     );
-    let n = 2 * 4 * episodes;
+    let n = n_jobs.min(2) * 4 * episodes;
     println!("sweep of {n} episodes, 1 worker (policy calls on all cores): {one:8.1} s");
     println!("sweep of {n} episodes, {cores} workers (a core each):       {many:8.1} s");
     println!(

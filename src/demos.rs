@@ -266,14 +266,15 @@ pub fn generate_demos(cfg: &DemosConfig) -> Result<DemosReport, DemosError> {
     if let Some(noise) = &cfg.noise {
         noise.validate(cfg.task.action_dim())?;
     }
-    // Bad injections or a missing agent fail before anything is touched.
-    cfg.make_expert()?;
+    // Bad injections or a missing agent fail before anything is touched; the expert built
+    // here is the one the run uses (a PPO agent is loaded once).
+    let proto = cfg.make_expert()?;
     let started = Instant::now();
     let out = &cfg.out;
     let target = if out.exists() {
         match cfg.if_exists {
             IfExists::Error => return Err(DemosError::Exists { path: out.clone() }),
-            IfExists::Reuse => return reuse(cfg, started),
+            IfExists::Reuse => return reuse(cfg, &proto, started),
             IfExists::Overwrite => partial_path(out),
         }
     } else {
@@ -288,15 +289,11 @@ pub fn generate_demos(cfg: &DemosConfig) -> Result<DemosReport, DemosError> {
             source,
         })?;
     }
-    let pool = {
-        let mut b = rayon::ThreadPoolBuilder::new();
-        if let Some(n) = cfg.threads {
-            b = b.num_threads(n);
-        }
-        b.build()
-            .map_err(|e| DemosError::ThreadPool(e.to_string()))?
+    let pool = crate::progress::thread_pool(cfg.threads).map_err(DemosError::ThreadPool)?;
+    let (attempts, steps) = {
+        let target = &target;
+        pool.install(move || write_store(cfg, proto, target))?
     };
-    let (attempts, steps) = pool.install(|| write_store(cfg, &target))?;
     if target != *out {
         // The new store is complete: swap it in.
         remove_dir(out)?;
@@ -328,7 +325,11 @@ fn remove_dir(path: &Path) -> Result<(), DemosError> {
     })
 }
 
-fn reuse(cfg: &DemosConfig, started: Instant) -> Result<DemosReport, DemosError> {
+fn reuse(
+    cfg: &DemosConfig,
+    proto: &TaskExpert,
+    started: Instant,
+) -> Result<DemosReport, DemosError> {
     let store = EpisodeStore::open(&cfg.out)?;
     let mismatch = |reason: String| DemosError::Mismatch {
         path: cfg.out.clone(),
@@ -341,7 +342,7 @@ fn reuse(cfg: &DemosConfig, started: Instant) -> Result<DemosReport, DemosError>
             m.expert
         )));
     }
-    let want_cfg = cfg.make_expert()?.config_json();
+    let want_cfg = proto.config_json();
     if store.metas().iter().any(|m| m.expert_config != want_cfg) {
         return Err(mismatch(
             "its expert settings differ from the config's `non_markovian` table".into(),
@@ -414,7 +415,11 @@ fn noise_json(cfg: &DemosConfig) -> serde_json::Value {
 }
 
 /// Generates into a fresh store at `path`; returns (attempts, steps).
-fn write_store(cfg: &DemosConfig, path: &Path) -> Result<(usize, usize), DemosError> {
+fn write_store(
+    cfg: &DemosConfig,
+    proto: TaskExpert,
+    path: &Path,
+) -> Result<(usize, usize), DemosError> {
     let schema = demo_schema(cfg.task)?;
     let mut store = EpisodeStore::create(path, schema.clone())?;
     let max_attempts = cfg.max_attempts.unwrap_or(2 * cfg.episodes + 20);
@@ -427,7 +432,6 @@ fn write_store(cfg: &DemosConfig, path: &Path) -> Result<(usize, usize), DemosEr
     let label = expert_label(cfg.task, cfg.expert);
     // Validated once; every worker builds its own from the same settings (each is reset per
     // episode), so the build cannot fail there. The PPO agent is loaded once and shared.
-    let proto = cfg.make_expert()?;
     let config_json = proto.config_json();
     let ppo = match &proto {
         TaskExpert::Ppo(e) => Some(e.clone()),

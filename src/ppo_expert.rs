@@ -221,14 +221,7 @@ pub fn train_ppo_expert(cfg: &PpoJobConfig) -> Result<PpoJobReport, PpoJobError>
             "must be at least 1 (or unset)",
         ));
     }
-    let pool = {
-        let mut b = rayon::ThreadPoolBuilder::new();
-        if let Some(n) = cfg.threads {
-            b = b.num_threads(n);
-        }
-        b.build()
-            .map_err(|e| PpoJobError::ThreadPool(e.to_string()))?
-    };
+    let pool = crate::progress::thread_pool(cfg.threads).map_err(PpoJobError::ThreadPool)?;
     let mut envs = (0..cfg.n_envs)
         .map(|_| pusht_env(cfg.task))
         .collect::<Result<Vec<_>, _>>()?;
@@ -400,19 +393,6 @@ impl Expert for PpoExpert {
     }
 
     fn reset(&mut self, _seed: u64) {}
-}
-
-/// The success rate of a saved agent's deterministic actions on `task`, one episode per seed.
-/// Errors as [`PpoExpert::load`] and with environment errors.
-pub fn evaluate_agent(task: TaskName, dir: &Path, seeds: &[u64]) -> Result<f64, PpoJobError> {
-    let e = PpoExpert::load(task, dir)?;
-    let mut env = pusht_env(task)?;
-    Ok(evaluate_ppo(
-        e.agent(),
-        &mut env,
-        pusht_features(e.goal),
-        seeds,
-    )?)
 }
 
 #[cfg(test)]

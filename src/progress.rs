@@ -1,8 +1,18 @@
 //! Progress bars of the long jobs (demo generation, sweeps): drawn on stderr when it is a
-//! terminal, hidden otherwise so logs stay clean.
+//! terminal, hidden otherwise so logs stay clean; and the thread pool such a job runs on.
 
 use indicatif::{ProgressBar, ProgressDrawTarget, ProgressStyle};
 use std::io::IsTerminal;
+
+/// The rayon pool of a job with a `threads` setting (`None`: one thread per core). Errors
+/// with rayon's message when the pool cannot be built.
+pub(crate) fn thread_pool(threads: Option<usize>) -> Result<rayon::ThreadPool, String> {
+    let mut b = rayon::ThreadPoolBuilder::new();
+    if let Some(n) = threads {
+        b = b.num_threads(n);
+    }
+    b.build().map_err(|e| e.to_string())
+}
 
 /// A bar of `total` items drawn with the indicatif `template` (`=> ` progress characters).
 pub(crate) fn bar(total: u64, template: &str) -> ProgressBar {

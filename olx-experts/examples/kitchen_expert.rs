@@ -13,11 +13,14 @@
 //! `-v` prints each episode's phases; the environment variable `KITCHEN_TRACE` prints every
 //! step's phase and state, `KITCHEN_CONTACTS` (alone) every step's contacts. The chained run
 //! reports how many episodes the expert's phase record flags as oscillating (re-entered a
-//! phase it had left), the episodes demo generation would discard.
+//! phase it had left), the episodes demo generation would discard, and the mean steps each
+//! subtask spends in each phase; with `-v` it names the first phase each episode re-entered.
 
 use olx_core::env::Env;
 use olx_core::stats::{wilson_interval, Z_95};
-use olx_experts::kitchen::{KitchenExpert, NonMarkovianKitchenConfig, NonMarkovianKitchenExpert};
+use olx_experts::kitchen::{
+    KitchenExpert, KitchenPhase, NonMarkovianKitchenConfig, NonMarkovianKitchenExpert,
+};
 use olx_experts::Expert;
 use olx_tasks::kitchen::{load_model, Kitchen, KitchenConfig, Plan, Subtask};
 
@@ -121,15 +124,32 @@ fn chain(episodes: u64, steps: usize, verbose: bool, non_markovian: bool) {
     // Reads the phase for the trace (the Markovian machine's, also under the injections).
     let mut tracer = KitchenExpert::new(&model).unwrap();
     let (mut wins, mut oscillations, mut win_steps) = (0u64, 0u64, 0usize);
+    // Steps spent per (subtask, phase), over all episodes.
+    let mut phase_steps: std::collections::BTreeMap<(&str, String), usize> = Default::default();
+    let mut in_plans: std::collections::BTreeMap<&str, usize> = Default::default();
     for seed in 0..episodes {
         let mut history = vec![env.reset(seed).unwrap()];
+        for t in env.plan().tasks() {
+            *in_plans.entry(t.name()).or_default() += 1;
+        }
         expert.reset(seed);
         let mut last;
+        // The phases entered, in order, and the first one re-entered after it was left.
+        let mut entered: Vec<(Option<Subtask>, KitchenPhase)> = Vec::new();
+        let mut reentered = None;
         loop {
             let a = expert.act(&history[history.len().saturating_sub(2)..]);
+            let sc = tracer.scene(history.last().unwrap()).unwrap();
+            let (task, phase) = tracer.phase(&sc);
+            if entered.last() != Some(&(task, phase)) {
+                if reentered.is_none() && entered.contains(&(task, phase)) {
+                    reentered = Some((task, *entered.last().unwrap(), phase, env.steps()));
+                }
+                entered.push((task, phase));
+            }
+            let key = (task.map_or("done", |t| t.name()), format!("{phase:?}"));
+            *phase_steps.entry(key).or_default() += 1;
             if std::env::var_os("KITCHEN_TRACE").is_some() {
-                let sc = tracer.scene(history.last().unwrap()).unwrap();
-                let (task, phase) = tracer.phase(&sc);
                 println!(
                     "    {:3} {:?} {:?} ee {:.3} {:.3} {:.3} w {:.3}",
                     env.steps(),
@@ -157,6 +177,12 @@ fn chain(episodes: u64, steps: usize, verbose: bool, non_markovian: bool) {
         let oscillated = !expert.keep_episode();
         oscillations += u64::from(oscillated);
         if verbose || !success {
+            if let Some((task, (_, from), to, step)) = reentered {
+                println!(
+                    "  seed {seed}: {} re-entered {to:?} from {from:?} at step {step}",
+                    task.map_or("done", |t| t.name())
+                );
+            }
             println!(
                 "  seed {seed}: plan {:?}: {} after {} steps, achieved {:?}, oscillated {}, {failure:?}",
                 env.plan().tasks().map(|t| t.name()),
@@ -182,6 +208,14 @@ fn chain(episodes: u64, steps: usize, verbose: bool, non_markovian: bool) {
         100.0 * hi,
         win_steps as f64 / wins.max(1) as f64
     );
+    println!("mean steps by subtask and phase (per plan that holds the subtask):");
+    for ((task, phase), n) in &phase_steps {
+        let plans = in_plans.get(task).copied().unwrap_or(episodes as usize);
+        println!(
+            "  {task:<10} {phase:<12} {:6.1}",
+            *n as f64 / plans.max(1) as f64
+        );
+    }
 }
 
 fn main() {

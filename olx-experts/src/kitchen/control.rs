@@ -1,15 +1,17 @@
 //! The Kitchen expert's controllers: end-effector targets and the joint-space return to home,
 //! turned into the env's normalized joint-velocity action (the authors' `experts/controller.py`).
 //!
-//! Cartesian: `v = clip(8·Δp, ±0.4 m/s)`, `ω = clip(3·e_R, ±2 rad/s)` with `e_R` the world-frame
+//! Cartesian: `v = clip(8·Δp, ±speed)` (0.4 m/s at the handles, 0.8 in free space), `ω =
+//! clip(3·e_R, ±2 rad/s)` with `e_R` the world-frame
 //! rotation vector of `R_des·R_curᵀ`; joint velocities by differential IK ([`DiffIk`]: the
 //! damped least squares `Jᵀ(JJᵀ + 0.1²I)⁻¹[v; ω]` when it respects the joint limits over one
 //! 0.08 s step, the Clarabel QP otherwise). Gravity feed-forward: `q̇ += qfrc_bias/(kp·0.08)`, so
 //! the env's position target `q + 0.08·q̇` leads the joint by the servo's sag. Fingers:
 //! `q̇ = 25·(target − q)` (target 0.04 open, 0 closed: the servo saturates and squeezes).
-//! Home: `q̇ = clip(4·(q_home − q), ±1.5) + feed-forward`, fingers open. The arm's velocities
+//! Home: `q̇ = clip(6·(q_home − q), ±1.5) + feed-forward`, fingers open. The arm's velocities
 //! (not the feed-forward) are doubled ([`SERVO_LAG_GAIN`], added: the servos follow a target
-//! step only halfway within a control step). Action = `clip(q̇/2, ±1)`.
+//! step only halfway within a control step) and then scaled down together until no joint's
+//! action saturates (added: a clip per joint bends the path). Action = `clip(q̇/2, ±1)`.
 
 use super::scene::Scene;
 use olx_core::control::nalgebra::{Rotation3, SMatrix, Vector3};
@@ -24,6 +26,11 @@ pub const DT: f64 = 0.08;
 /// damping/kp = 0.115 s) cover about half of a step's target in 0.08 s, so the expert asks for
 /// twice the velocity it wants.
 pub const SERVO_LAG_GAIN: f64 = 2.0;
+/// Gain (1/s) of the joint-space return home (the original's 4: faster, the arm settles
+/// within the env's home tolerance sooner).
+pub const HOME_GAIN: f64 = 6.0;
+/// Largest joint speed (rad/s) of the return home, before [`SERVO_LAG_GAIN`].
+pub const HOME_SPEED: f64 = 1.5;
 /// Velocity per unit action (rad/s), the env's default `velocity_scale`.
 pub const ACTION_SCALE: f64 = 2.0;
 
@@ -85,12 +92,27 @@ fn finger_velocity(scene: &Scene, fingers: Fingers) -> [f64; 2] {
     [25.0 * (target - scene.q[7]), 25.0 * (target - scene.q[8])]
 }
 
+/// The gravity feed-forward velocity of arm joint `i` (rad/s): `qfrc_bias/(kp·dt)`.
+fn feed_forward(scene: &Scene, i: usize) -> f64 {
+    scene.bias[i] / (SERVO_KP[i] * DT)
+}
+
 fn to_action(arm: [f64; 7], scene: &Scene, fingers: Fingers) -> Vec<f64> {
     let f = finger_velocity(scene, fingers);
+    // Scale the arm's velocities uniformly so that no joint's action saturates: a clip per
+    // joint would bend the end effector's path (and the retreat's, into the handle).
+    let mut scale: f64 = 1.0;
+    for (i, &qd) in arm.iter().enumerate() {
+        let want = SERVO_LAG_GAIN * qd;
+        if want.abs() > 1e-9 {
+            let room = ACTION_SCALE - feed_forward(scene, i) * want.signum();
+            scale = scale.min((room / want.abs()).max(0.0));
+        }
+    }
     (0..9)
         .map(|i| {
             let qd = if i < 7 {
-                SERVO_LAG_GAIN * arm[i] + scene.bias[i] / (SERVO_KP[i] * DT)
+                SERVO_LAG_GAIN * scale * arm[i] + feed_forward(scene, i)
             } else {
                 f[i - 7]
             };
@@ -100,27 +122,39 @@ fn to_action(arm: [f64; 7], scene: &Scene, fingers: Fingers) -> Vec<f64> {
 }
 
 impl Controller {
-    /// The action that moves the end effector toward `pos` (m, world) and `rot` (world), with
-    /// the fingers commanded `fingers`. A failed IK solve (it does not happen for finite
-    /// states) holds the arm.
+    /// The action that moves the end effector toward `pos` (m, world) and `rot` (world) at
+    /// most at `speed` (m/s), with the fingers commanded `fingers`. A failed IK solve (it does
+    /// not happen for finite states) holds the arm.
     pub fn cartesian(
         &self,
         scene: &Scene,
         pos: Vector3<f64>,
         rot: &Rotation3<f64>,
         fingers: Fingers,
+        speed: f64,
     ) -> Vec<f64> {
-        let v = clamp_norm((pos - scene.ee_pos) * 8.0, 0.4);
+        let arm = self
+            .arm_velocity(scene, pos, rot, speed)
+            .unwrap_or([0.0; 7]);
+        to_action(arm, scene, fingers)
+    }
+
+    /// The arm's joint velocities (rad/s) that move the end effector toward `pos` and `rot` at
+    /// most at `speed` (m/s): the Cartesian P law through the differential IK. `None` when
+    /// the IK fails (non-finite state).
+    fn arm_velocity(
+        &self,
+        scene: &Scene,
+        pos: Vector3<f64>,
+        rot: &Rotation3<f64>,
+        speed: f64,
+    ) -> Option<[f64; 7]> {
+        let v = clamp_norm((pos - scene.ee_pos) * 8.0, speed);
         let w = clamp_norm((rot * scene.ee_rot.transpose()).scaled_axis() * 3.0, 2.0);
         let twist = [v.x, v.y, v.z, w.x, w.y, w.z];
         let q: [f64; 7] = std::array::from_fn(|i| scene.q[i]);
         let jac = SMatrix::<f64, 6, 7>::from_fn(|r, c| scene.jac[r][c]);
-        let arm = self
-            .ik
-            .solve(&q, &jac, &twist)
-            .map(|c| c.qd)
-            .unwrap_or([0.0; 7]);
-        to_action(arm, scene, fingers)
+        self.ik.solve(&q, &jac, &twist).map(|c| c.qd).ok()
     }
 
     /// The action that holds the arm where it is (zero joint velocity plus the gravity
@@ -131,8 +165,58 @@ impl Controller {
 
     /// The action that returns the arm to [`RESET_ARM_QPOS`] in joint space, fingers open.
     pub fn home(&self, scene: &Scene) -> Vec<f64> {
-        let arm =
-            std::array::from_fn(|i| (4.0 * (RESET_ARM_QPOS[i] - scene.q[i])).clamp(-1.5, 1.5));
+        let arm = std::array::from_fn(|i| {
+            (HOME_GAIN * (RESET_ARM_QPOS[i] - scene.q[i])).clamp(-HOME_SPEED, HOME_SPEED)
+        });
         to_action(arm, scene, Fingers::Open)
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use olx_core::control::nalgebra::Matrix3;
+    use olx_tasks::kitchen::subtask::NUM_SUBTASKS;
+
+    fn scene_at(arm: [f64; 7]) -> Scene {
+        let mut q = vec![0.0; 30];
+        q[..7].copy_from_slice(&arm);
+        Scene {
+            q,
+            qd: vec![0.0; 29],
+            ee_pos: Vector3::zeros(),
+            ee_rot: Rotation3::from_matrix_unchecked(Matrix3::identity()),
+            jac: [[0.0; 7]; 6],
+            bias: [0.0; 7],
+            handles: [Vector3::zeros(); NUM_SUBTASKS],
+            stage: None,
+        }
+    }
+
+    #[test]
+    fn a_saturating_move_is_scaled_as_a_whole() {
+        // Far from home: the home law asks for more than the action range on several joints.
+        let mut arm = RESET_ARM_QPOS;
+        arm[0] += 1.0;
+        arm[3] -= 0.1;
+        arm[6] -= 0.02;
+        let a = Controller::default().home(&scene_at(arm));
+        let arm_a = &a[..7];
+        assert!(arm_a.iter().all(|v| v.abs() <= 1.0 + 1e-12), "{a:?}");
+        // The largest joint uses the whole range; the others keep their ratio to it.
+        assert!((arm_a[0] + 1.0).abs() < 1e-12, "{a:?}");
+        let want: Vec<f64> = (0..7)
+            .map(|i| (HOME_GAIN * (RESET_ARM_QPOS[i] - arm[i])).clamp(-HOME_SPEED, HOME_SPEED))
+            .collect();
+        for i in [3, 6] {
+            let ratio = arm_a[i] / arm_a[0];
+            assert!((ratio - want[i] / want[0]).abs() < 1e-9, "joint {i}: {a:?}");
+        }
+        // Near home nothing saturates and nothing is scaled.
+        let mut near = RESET_ARM_QPOS;
+        near[0] += 0.01;
+        let a = Controller::default().home(&scene_at(near));
+        let expect = SERVO_LAG_GAIN * HOME_GAIN * -0.01 / ACTION_SCALE;
+        assert!((a[0] - expect).abs() < 1e-12, "{a:?}");
     }
 }

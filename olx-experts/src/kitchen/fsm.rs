@@ -10,27 +10,34 @@
 //!
 //! | phase | when | target | fingers |
 //! |---|---|---|---|
-//! | `PrePreGrasp` | slide only: more than 3 cm (xy) from the pre-grasp point | under it at z 2.325 | open |
+//! | `PrePreGrasp` | slide only: more than 5 cm (xy) from the pre-grasp point | under it at z 2.325 | open |
 //! | `PreGrasp` | not lined up | handle + pre-grasp depth·ŷ | open |
 //! | `Grasp` | lined up (lateral < 2 cm, or < 3.5 cm within 5 mm of the pre-grasp depth or past it; depth ≥ pre-grasp − 1.5 cm) | the handle (door and kettle handles 5 mm deeper) | open |
 //! | `Close` | at the handle (lateral < 2 cm, depth −0.8 to +2.5 cm), `w` above the grip band | the handle | closed |
 //! | `Manipulate` | gripping (`w` in the band, within 5 cm of the handle in xy, 8 cm along it); for the light, around its tip (depth > −1 cm, or > −3.5 cm once it turns or the push has begun, the tool 1.2 cm toward −x) | the subtask's motion (below) | closed (light: open) |
 //! | `Lift`, `Carry`, `Lower` | kettle gripped (see [`KitchenPhase::Lift`]) | kettle to 1.72 m, over its goal, down | closed |
-//! | `Release` | finished (`p` ≥ finish, or ≥ finish − 0.1 with `w` above the band or `p` falling), `w` < 0.07, within 6 cm of the handle | hold | open |
-//! | `Retreat` | finished, within the retreat radius of the handle, not yet backed off | handle + retreat depth·ŷ | open |
+//! | `Release` | finished (`p` ≥ finish, or ≥ finish − 0.1 with `w` outside the band or `p` falling), `w` < 0.06, within 6 cm of the handle | hold | open |
+//! | `Retreat` | finished, within the retreat radius of the approach axis, not yet back to the retreat depth (−9 cm; kettle −14 cm) | 9 cm past that depth, straight back (microwave: along the tool's axis) | open |
 //! | `Home` | finished, clear of the handle | joint-space home | open |
 //!
-//! Finish (progress): light 0.55 rad, slide 0.30 m, hinge 1.25 rad, microwave 0.62 rad, knobs
-//! 0.78 rad, kettle resting within 8 cm (xy) of its goal — each inside the subtask's 0.3 goal
-//! ball. Grip bands: knobs 0.008–0.06 m, handles 0.02–0.055 m.
+//! Finish (progress): light 0.52 rad, slide 0.20 m, hinge 1.25 rad, microwave 0.58 rad, knobs
+//! 0.72 rad, kettle resting within 8 cm (xy) of its goal — each at least 0.1 inside the
+//! subtask's 0.3 goal ball (the env's done test: light 0.39, slide 0.07, hinge 1.15, microwave
+//! 0.45, knobs 0.58), so that finish − 0.1 is still done. Grip bands: knobs 0.008–0.06 m,
+//! handles 0.02–0.055 m.
 //!
 //! Motions: light — push the lever tip 10 cm along its arc toward −x with the open fingers;
 //! slide — the handle + 7 cm along +x, the tool yawing to −45° over the first 25 cm; hinge —
-//! the handle's point on its arc 0.35 rad further open about the door's hinge (the target at
-//! most 2.5 cm from the tool), the tool yawed with the door less 0.7 rad (so the pull presses
-//! the handle into a pad; the orientation target at most 0.1 rad from the tool's); microwave — the same with 0.25 rad, the tool yawed with the door; knobs — hold the knob's point and roll the
-//! tool about world +y, 20° ahead of its current orientation; kettle — lift, carry, lower
+//! the handle's point on its arc 0.2 rad further open about the door's hinge (the target at
+//! most 6 cm from the tool), the tool yawed with the door less 0.7 rad (so the pull presses
+//! the handle into a pad; the orientation target at most 0.15 rad from the tool's);
+//! microwave — the handle's point 0.25 rad further along its arc (at most 2.5 cm from the
+//! tool), the tool yawed with the door; knobs — hold the knob's point and roll the tool about
+//! world +y, 40° ahead of its current orientation; kettle — lift, carry, lower
 //! ([`KitchenPhase::Lift`], [`KitchenPhase::Carry`], [`KitchenPhase::Lower`]).
+//!
+//! Speeds: the end effector moves at most at [`FREE_SPEED`] toward the pre-grasp point and
+//! back off, and at [`CONTACT_SPEED`] onto and with the handles.
 
 use super::control::Fingers;
 use super::scene::Scene;
@@ -78,6 +85,8 @@ pub enum Command {
         rot: Rotation3<f64>,
         /// Finger command.
         fingers: Fingers,
+        /// Largest end-effector speed (m/s).
+        speed: f64,
     },
     /// Joint-space return to home.
     Home,
@@ -116,8 +125,9 @@ struct Params {
     pre_depth: f64,
     /// Manipulation done at this progress.
     finish: f64,
-    /// Retreat depth (m, < 0) and the radius within which the expert retreats first (until it
-    /// is within 3 cm of that depth).
+    /// Retreat: the depth (m, < 0) the expert backs off to, and the radius of the cylinder
+    /// about the approach axis within which it backs off before it returns home. It aims
+    /// [`RETREAT_OVERSHOOT`] past that depth, so it crosses it moving.
     retreat: (f64, f64),
 }
 
@@ -125,33 +135,33 @@ fn params(task: Subtask) -> Params {
     match task {
         Subtask::Light => Params {
             pre_depth: -0.12,
-            finish: 0.55,
-            retreat: (-0.15, 0.12),
+            finish: 0.52,
+            retreat: (-0.09, 0.12),
         },
         Subtask::Slide => Params {
             pre_depth: -0.10,
-            finish: 0.30,
-            retreat: (-0.15, 0.12),
+            finish: 0.20,
+            retreat: (-0.09, 0.12),
         },
         Subtask::Hinge => Params {
             pre_depth: -0.14,
             finish: 1.25,
-            retreat: (-0.15, 0.2),
+            retreat: (-0.09, 0.2),
         },
         Subtask::Microwave => Params {
             pre_depth: -0.14,
-            finish: 0.62,
-            retreat: (-0.15, 0.12),
+            finish: 0.58,
+            retreat: (-0.09, 0.12),
         },
         Subtask::TopKnob | Subtask::BottomKnob => Params {
             pre_depth: -0.12,
-            finish: 0.78,
-            retreat: (-0.15, 0.12),
+            finish: 0.72,
+            retreat: (-0.09, 0.12),
         },
         Subtask::Kettle => Params {
             pre_depth: -0.14,
             finish: 1.0,
-            retreat: (-0.20, 0.14),
+            retreat: (-0.14, 0.14),
         },
     }
 }
@@ -190,6 +200,20 @@ pub fn progress_rate(task: Subtask, qd: &[f64]) -> f64 {
     }
 }
 
+/// Largest end-effector speed (m/s) near and at the handles (the original's clip).
+pub const CONTACT_SPEED: f64 = 0.4;
+/// Largest end-effector speed (m/s) in free space: toward the pre-grasp point and back off.
+/// Twice the original's clip: the arm's joint speed, not this, bounds most free-space moves.
+pub const FREE_SPEED: f64 = 0.8;
+
+/// How far past the retreat depth (m) the retreat aims: the arm crosses that depth at speed,
+/// so the first step home (which in joint space may bring the tool forward a few millimetres)
+/// does not call the retreat back.
+const RETREAT_OVERSHOOT: f64 = 0.09;
+
+/// The finger gap (m) above which a release is done and the retreat starts.
+const RELEASED_WIDTH: f64 = 0.06;
+
 /// Kettle goal (m, world; the subtask's goal position).
 const KETTLE_GOAL: [f64; 3] = [-0.23, 0.75, 1.62];
 /// Kettle carry height (m, kettle frame origin).
@@ -221,13 +245,28 @@ fn microwave_anchor() -> Vector3<f64> {
     Vector3::new(-0.85, 0.725, 0.0) + r * Vector3::new(-0.347, -0.175, 0.0)
 }
 
-/// Largest distance (m) of a door pull's target from the tool: the pulls run at up to
-/// 8·0.025 = 0.2 m/s, half the free-space speed (faster, the handle slips out of the grip).
+/// Largest distance (m) of the microwave pull's target from the tool: the pull runs at up to
+/// 8·0.025 = 0.2 m/s (faster, the handle slips out of the grip).
 const DOOR_STEP: f64 = 0.025;
+
+/// The hinge pull's target: the handle's point 0.2 rad further along its arc (nearly along
+/// the tangent; 0.35 rad pulled the door toward its hinge and slowed it), at most 6 cm from
+/// the tool (the pull runs at the contact speed).
+const HINGE_LEAD: f64 = 0.2;
+/// See [`HINGE_LEAD`].
+const HINGE_STEP: f64 = 0.06;
 
 /// Largest rotation (rad) of the hinge pull's orientation target from the tool's: the yaw
 /// past the door is taken on gradually (at once, it twists the handle out of the grip).
-const DOOR_TURN: f64 = 0.1;
+const DOOR_TURN: f64 = 0.15;
+
+/// The knobs' roll target (rad) ahead of the tool's orientation: ω = 3·0.7 = 2.1 rad/s,
+/// clipped to 2 (the wrist's speed bounds the turn).
+const KNOB_ROLL_LEAD: f64 = 0.7;
+
+/// The slide's pre-pre-grasp ends within this distance (m, xy) of the column under its
+/// pre-grasp point (farther, the rise to it meets an open hinge door).
+const SLIDE_COLUMN_TOLERANCE: f64 = 0.05;
 
 /// `target`, turned back toward `from` to within `max` (rad) of it (about the same axis).
 fn turn_toward(from: &Rotation3<f64>, target: &Rotation3<f64>, max: f64) -> Rotation3<f64> {
@@ -267,29 +306,50 @@ pub fn command(task: Subtask, scene: &Scene) -> (KitchenPhase, Command) {
     let lateral = d.x.hypot(d.z);
     let w = scene.width();
     let p = progress(task, &scene.q);
-    let pose =
-        |pos: Vector3<f64>, rot: Rotation3<f64>, fingers| Command::Pose { pos, rot, fingers };
+    let pose = |pos: Vector3<f64>, rot: Rotation3<f64>, fingers| Command::Pose {
+        pos,
+        rot,
+        fingers,
+        speed: CONTACT_SPEED,
+    };
+    let free_pose = |pos: Vector3<f64>, rot: Rotation3<f64>, fingers| Command::Pose {
+        pos,
+        rot,
+        fingers,
+        speed: FREE_SPEED,
+    };
     let approach = if task == Subtask::Kettle {
         kettle_rotation()
     } else {
         approach_rotation()
     };
 
-    // Finished: at the finish, or near it with the fingers already opened past the grip band
-    // or the joint springing back (a door that rebounds a little at the release does not call
-    // the grip back).
+    // Finished: at the finish, or near it with the fingers already opened past the grip band,
+    // closed below it (the grip slipped off a knob near the end of its turn) or the joint
+    // springing back (a door that rebounds a little at the release does not call the grip
+    // back).
     let (band_lo, band_hi) = grip_band(task);
     let receding = progress_rate(task, &scene.qd) < 0.0;
-    if p >= par.finish || (p >= par.finish - 0.1 && (w > band_hi || receding)) {
+    let off_band = w > band_hi || w < band_lo;
+    if p >= par.finish || (p >= par.finish - 0.1 && (off_band || receding)) {
         let dist = d.norm();
-        if task != Subtask::Light && w < OPEN_WIDTH && dist < 0.06 {
+        if task != Subtask::Light && w < RELEASED_WIDTH && dist < 0.06 {
             return (KitchenPhase::Release, pose(ee, scene.ee_rot, Fingers::Open));
         }
-        if dist < par.retreat.1 && depth > par.retreat.0 + 0.03 {
-            let target = Vector3::new(ee.x, h.y + par.retreat.0, ee.z);
+        // Back off along the approach axis (for the microwave, the tool's axis: the door's
+        // swing turned it, and straight back along world −y the pad would drag the door).
+        let axis = if task == Subtask::Microwave {
+            scene.ee_rot * Vector3::z()
+        } else {
+            Vector3::y()
+        };
+        let depth = d.dot(&axis);
+        let off_axis = (d - axis * depth).norm();
+        if off_axis < par.retreat.1 && depth > par.retreat.0 {
+            let target = ee + axis * (par.retreat.0 - RETREAT_OVERSHOOT - depth);
             return (
                 KitchenPhase::Retreat,
-                pose(target, scene.ee_rot, Fingers::Open),
+                free_pose(target, scene.ee_rot, Fingers::Open),
             );
         }
         return (KitchenPhase::Home, Command::Home);
@@ -327,7 +387,7 @@ pub fn command(task: Subtask, scene: &Scene) -> (KitchenPhase, Command) {
                 // Yawed 0.7 rad past the door, so the pull along the arc presses the
                 // handle into the trailing pad rather than out between the fingertips.
                 pose(
-                    toward(ee, about(anchor, h, 0.35), DOOR_STEP),
+                    toward(ee, about(anchor, h, HINGE_LEAD), HINGE_STEP),
                     turn_toward(&scene.ee_rot, &(yaw(q - 0.7) * approach), DOOR_TURN),
                     Fingers::Closed,
                 )
@@ -341,8 +401,8 @@ pub fn command(task: Subtask, scene: &Scene) -> (KitchenPhase, Command) {
                 )
             }
             _ => {
-                // Knobs: roll about world +y, 20° ahead of the tool's current orientation.
-                let roll = Rotation3::from_axis_angle(&Vector3::y_axis(), 0.35);
+                // Knobs: roll about world +y, 40° ahead of the tool's current orientation.
+                let roll = Rotation3::from_axis_angle(&Vector3::y_axis(), KNOB_ROLL_LEAD);
                 pose(h, roll * scene.ee_rot, Fingers::Closed)
             }
         };
@@ -371,20 +431,16 @@ pub fn command(task: Subtask, scene: &Scene) -> (KitchenPhase, Command) {
     }
     // Not lined up (or the fingers closed on nothing): back to the pre-grasp point, open.
     let pre = h + Vector3::new(0.0, par.pre_depth, 0.0);
-    if task == Subtask::Slide && (ee.x - pre.x).hypot(ee.y - pre.y) > 0.03 {
+    if task == Subtask::Slide && (ee.x - pre.x).hypot(ee.y - pre.y) > SLIDE_COLUMN_TOLERANCE {
         let under = Vector3::new(pre.x, pre.y, SLIDE_TRANSIT_Z.min(pre.z));
         return (
             KitchenPhase::PrePreGrasp,
-            pose(under, approach, Fingers::Open),
+            free_pose(under, approach, Fingers::Open),
         );
     }
     (
         KitchenPhase::PreGrasp,
-        pose(
-            h + Vector3::new(0.0, par.pre_depth, 0.0),
-            approach,
-            Fingers::Open,
-        ),
+        free_pose(pre, approach, Fingers::Open),
     )
 }
 
@@ -418,6 +474,7 @@ fn kettle_carry(scene: &Scene) -> (KitchenPhase, Command) {
             pos: target,
             rot: kettle_rotation(),
             fingers: Fingers::Closed,
+            speed: CONTACT_SPEED,
         },
     )
 }

@@ -19,9 +19,13 @@
 //! grasped by its left post mid-height with the tool yawed −0.4 rad and carried at 1.72 m;
 //! the authors' "approach only while" gates are replaced by the finish hysteresis (a joint that
 //! springs back after the release does not call the grasp back); the arm's velocity commands
-//! are doubled to make up for the servos' lag ([`control::SERVO_LAG_GAIN`]), and the door pulls
-//! are capped (target within 2.5 cm of the tool; the hinge's orientation within 0.1 rad) so
-//! the faster arm does not tear the handle out of the grip. The differential IK is
+//! are doubled to make up for the servos' lag ([`control::SERVO_LAG_GAIN`]) and scaled
+//! together rather than clipped per joint, the door pulls are capped (microwave target within
+//! 2.5 cm of the tool; the hinge's within 6 cm, its orientation within 0.15 rad) so the faster
+//! arm does not tear the handle out of the grip; free-space moves run at up to 0.8 m/s, the
+//! knobs turn at up to 2 rad/s, the manipulations stop 0.1–0.2 past the env's done test
+//! rather than at the authors' thresholds, and the retreat aims past its depth so that the
+//! first step home does not call it back. The differential IK is
 //! olx-core's [`olx_core::control::DiffIk`]: the authors' damped least squares (damping 0.1)
 //! whenever it respects the joint limits, a Clarabel QP otherwise.
 //!
@@ -106,9 +110,12 @@ impl KitchenExpert {
     /// The action that carries out `command` in `scene`.
     pub fn execute(&self, scene: &Scene, command: Command) -> Vec<f64> {
         match command {
-            Command::Pose { pos, rot, fingers } => {
-                self.controller.cartesian(scene, pos, &rot, fingers)
-            }
+            Command::Pose {
+                pos,
+                rot,
+                fingers,
+                speed,
+            } => self.controller.cartesian(scene, pos, &rot, fingers, speed),
             Command::Home => self.controller.home(scene),
         }
     }

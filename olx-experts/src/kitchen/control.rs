@@ -1,11 +1,11 @@
 //! The Kitchen expert's controllers: end-effector targets and the joint-space return to home,
 //! turned into the env's normalized joint-velocity action (the authors' `experts/controller.py`).
 //!
-//! Cartesian: `v = clip(8·Δp, ±speed)` (0.4 m/s at the handles, 0.8 in free space), `ω =
-//! clip(3·e_R, ±2 rad/s)` with `e_R` the world-frame
-//! rotation vector of `R_des·R_curᵀ`; joint velocities by differential IK ([`DiffIk`]: the
-//! damped least squares `Jᵀ(JJᵀ + 0.1²I)⁻¹[v; ω]` when it respects the joint limits over one
-//! 0.08 s step, the Clarabel QP otherwise). Gravity feed-forward: `q̇ += qfrc_bias/(kp·0.08)`, so
+//! Cartesian: `v = clip(8·Δp, ±speed)` (0.4 m/s at the handles, 0.8 in free space),
+//! `ω = clip(3·e_R, ±2 rad/s)` with `e_R` the world-frame rotation vector of `R_des·R_curᵀ`;
+//! joint velocities by differential IK ([`DiffIk`]: the damped least squares
+//! `Jᵀ(JJᵀ + 0.1²I)⁻¹[v; ω]` when it respects the joint limits over one 0.08 s step, the
+//! Clarabel QP otherwise). Gravity feed-forward: `q̇ += qfrc_bias/(kp·0.08)`, so
 //! the env's position target `q + 0.08·q̇` leads the joint by the servo's sag. Fingers:
 //! `q̇ = 25·(target − q)` (target 0.04 open, 0 closed: the servo saturates and squeezes).
 //! Home: `q̇ = clip(6·(q_home − q), ±1.5) + feed-forward`, fingers open. The arm's velocities
@@ -133,28 +133,17 @@ impl Controller {
         fingers: Fingers,
         speed: f64,
     ) -> Vec<f64> {
-        let arm = self
-            .arm_velocity(scene, pos, rot, speed)
-            .unwrap_or([0.0; 7]);
-        to_action(arm, scene, fingers)
-    }
-
-    /// The arm's joint velocities (rad/s) that move the end effector toward `pos` and `rot` at
-    /// most at `speed` (m/s): the Cartesian P law through the differential IK. `None` when
-    /// the IK fails (non-finite state).
-    fn arm_velocity(
-        &self,
-        scene: &Scene,
-        pos: Vector3<f64>,
-        rot: &Rotation3<f64>,
-        speed: f64,
-    ) -> Option<[f64; 7]> {
         let v = clamp_norm((pos - scene.ee_pos) * 8.0, speed);
         let w = clamp_norm((rot * scene.ee_rot.transpose()).scaled_axis() * 3.0, 2.0);
         let twist = [v.x, v.y, v.z, w.x, w.y, w.z];
         let q: [f64; 7] = std::array::from_fn(|i| scene.q[i]);
         let jac = SMatrix::<f64, 6, 7>::from_fn(|r, c| scene.jac[r][c]);
-        self.ik.solve(&q, &jac, &twist).map(|c| c.qd).ok()
+        let arm = self
+            .ik
+            .solve(&q, &jac, &twist)
+            .map(|c| c.qd)
+            .unwrap_or([0.0; 7]);
+        to_action(arm, scene, fingers)
     }
 
     /// The action that holds the arm where it is (zero joint velocity plus the gravity

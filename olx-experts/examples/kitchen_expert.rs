@@ -5,7 +5,9 @@
 //! cargo run --release -p olx-experts --example kitchen_expert -- [WHAT] [EPISODES] [STEPS] [-v] [--non-markovian]
 //! ```
 //! `WHAT` is a subtask name (`microwave`, `kettle`, `slide`, `light`, `topknob`, `bottomknob`,
-//! `hinge`), `all` (each subtask alone; the default) or `chain` (the seeded 4-subtask plans).
+//! `hinge`), `all` (each subtask alone; the default), `chain` (the seeded 4-subtask plans) or
+//! `floor` (how close each subtask alone comes to the arm's top joint speeds, and the chains'
+//! length at that bound).
 //! Alone, an episode succeeds when the subtask is done and the arm is back home (the stage
 //! advances) within `STEPS` (default 200); chained, when the env's success test holds within
 //! `STEPS` (default 280). Episode `k` uses seed `k` (observation noise; the plan, chained).
@@ -18,6 +20,7 @@
 
 use olx_core::env::Env;
 use olx_core::stats::{wilson_interval, Z_95};
+use olx_experts::kitchen::control::{ARM_TOP_SPEED, DT};
 use olx_experts::kitchen::{
     KitchenExpert, KitchenPhase, NonMarkovianKitchenConfig, NonMarkovianKitchenExpert,
 };
@@ -218,6 +221,152 @@ fn chain(episodes: u64, steps: usize, verbose: bool, non_markovian: bool) {
     }
 }
 
+/// Control steps the arm needs at its top joint speeds to go from `a` to `b` (joints 1–7).
+fn steps_at_top_speed(a: &[f64], b: &[f64]) -> f64 {
+    (0..7)
+        .map(|i| (b[i] - a[i]).abs() / ARM_TOP_SPEED[i] / DT)
+        .fold(0.0, f64::max)
+}
+
+/// The segments of a subtask done alone: out to the handle (until the grasp phase), onto it
+/// (grasp and close), the manipulation, and back (release, retreat, home).
+const SEGMENTS: [&str; 4] = ["out", "onto", "manipulate", "back"];
+
+/// Per segment of one subtask alone (seed `seed`): the steps it took, and for the free-space
+/// segments and the manipulation the steps the arm's joint travel needs at top speed (the
+/// contact segment has no such bound: `None`). `None` when the episode fails.
+fn segments(
+    env: &mut Kitchen,
+    expert: &mut KitchenExpert,
+    task: Subtask,
+    seed: u64,
+) -> Option<[(usize, Option<f64>); 4]> {
+    let home = {
+        env.reset(seed).unwrap();
+        env.data().qpos().to_vec()
+    };
+    let others: Vec<Subtask> = Subtask::ALL.into_iter().filter(|t| *t != task).collect();
+    let plan = Plan::new([task, others[0], others[1], others[2]]).unwrap();
+    let mut history = vec![env.reset_with(seed, plan, &home).unwrap()];
+    expert.reset(seed);
+    // The segment of each step and the arm's joints before it.
+    let mut trace: Vec<(usize, Vec<f64>)> = Vec::new();
+    let mut segment = 0;
+    loop {
+        let scene = expert.scene(history.last().unwrap()).unwrap();
+        let phase = expert.phase(&scene).1;
+        segment = segment.max(match phase {
+            KitchenPhase::PrePreGrasp | KitchenPhase::PreGrasp => 0,
+            KitchenPhase::Grasp | KitchenPhase::Close => 1,
+            KitchenPhase::Manipulate
+            | KitchenPhase::Lift
+            | KitchenPhase::Carry
+            | KitchenPhase::Lower => 2,
+            KitchenPhase::Release | KitchenPhase::Retreat | KitchenPhase::Home => 3,
+        });
+        trace.push((segment, scene.q[..7].to_vec()));
+        let a = expert.act(&history[history.len().saturating_sub(2)..]);
+        let s = env.step(&a).unwrap();
+        history.push(s.obs);
+        if env.current_subtask() != Some(task) {
+            break;
+        }
+        if s.done || s.failure.is_some() {
+            return None;
+        }
+    }
+    let end = env.data().qpos()[..7].to_vec();
+    Some(std::array::from_fn(|k| {
+        let steps: Vec<&(usize, Vec<f64>)> = trace.iter().filter(|(s, _)| *s == k).collect();
+        let Some(first) = steps.first() else {
+            return (0, Some(0.0));
+        };
+        let last = trace
+            .iter()
+            .find(|(s, _)| *s > k)
+            .map_or(end.as_slice(), |(_, q)| q.as_slice());
+        let bound = (k != 1).then(|| steps_at_top_speed(&first.1, last));
+        (steps.len(), bound)
+    }))
+}
+
+/// Each subtask alone against the arm's top joint speeds, then the seeded chains' length if
+/// every free-space move and manipulation ran at top speed (the contact segments as measured).
+fn floor(episodes: u64, chains: u64) {
+    let model = load_model().unwrap();
+    let config = KitchenConfig {
+        max_steps: 250,
+        end_on_success: false,
+        ..KitchenConfig::default()
+    };
+    let mut env = Kitchen::with_model(config, model.clone()).unwrap();
+    let mut expert = KitchenExpert::new(&model).unwrap();
+    println!(
+        "mean steps per segment, measured / at top joint speed ({:?} rad/s):",
+        ARM_TOP_SPEED
+    );
+    println!(
+        "  {:<10} {:>14} {:>14} {:>14} {:>14} {:>14}",
+        "subtask", SEGMENTS[0], SEGMENTS[1], SEGMENTS[2], SEGMENTS[3], "total"
+    );
+    let mut bound_of = std::collections::BTreeMap::new();
+    for task in Subtask::ALL {
+        let runs: Vec<_> = (0..episodes)
+            .filter_map(|seed| segments(&mut env, &mut expert, task, seed))
+            .collect();
+        let n = runs.len().max(1) as f64;
+        let measured: Vec<f64> = (0..4)
+            .map(|k| runs.iter().map(|r| r[k].0 as f64).sum::<f64>() / n)
+            .collect();
+        // The contact segment counts as measured in the bound.
+        let bound: Vec<f64> = (0..4)
+            .map(|k| {
+                runs.iter()
+                    .map(|r| r[k].1.unwrap_or(r[k].0 as f64))
+                    .sum::<f64>()
+                    / n
+            })
+            .collect();
+        let cell = |k: usize| format!("{:.0} / {:.0}", measured[k], bound[k]);
+        let (m, b) = (measured.iter().sum::<f64>(), bound.iter().sum::<f64>());
+        println!(
+            "  {:<10} {:>14} {:>14} {:>14} {:>14} {:>14}   ({} of {episodes} done)",
+            task.name(),
+            cell(0),
+            format!("{:.0} / —", measured[1]),
+            cell(2),
+            cell(3),
+            format!("{m:.0} / {b:.0}"),
+            runs.len()
+        );
+        bound_of.insert(task, (m, b, measured[3], bound[3]));
+    }
+    // A chain ends when its fourth subtask is done: that one does not go back home.
+    let chain_length = |seed: u64, bounded: bool| -> f64 {
+        let plan = Plan::sample(seed);
+        let tasks = plan.tasks();
+        let of = |t: &Subtask| {
+            let (m, b, mb, bb) = bound_of[t];
+            if bounded {
+                (b, bb)
+            } else {
+                (m, mb)
+            }
+        };
+        tasks.iter().map(|t| of(t).0).sum::<f64>() - of(&tasks[3]).1
+    };
+    for (label, bounded) in [("as measured alone", false), ("at top joint speed", true)] {
+        let lengths: Vec<f64> = (0..chains).map(|s| chain_length(s, bounded)).collect();
+        let within = lengths.iter().filter(|&&l| l <= 280.0).count();
+        let mean = lengths.iter().sum::<f64>() / lengths.len().max(1) as f64;
+        println!(
+            "chains of seeds 0–{}, summed from the subtasks {label}: {mean:.0} steps on average, \
+             {within}/{chains} within 280",
+            chains.saturating_sub(1)
+        );
+    }
+}
+
 fn main() {
     let args: Vec<String> = std::env::args().skip(1).collect();
     let verbose = args.iter().any(|a| a == "-v");
@@ -231,6 +380,7 @@ fn main() {
     let steps: Option<usize> = pos.get(2).map(|s| s.parse().expect("STEPS"));
     match what {
         "chain" => chain(episodes, steps.unwrap_or(280), verbose, non_markovian),
+        "floor" => floor(episodes, steps.map_or(50, |s| s as u64)),
         "all" => {
             for t in Subtask::ALL {
                 alone(t, episodes, steps.unwrap_or(200), verbose);

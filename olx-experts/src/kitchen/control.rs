@@ -33,6 +33,15 @@ pub const HOME_GAIN: f64 = 6.0;
 pub const HOME_SPEED: f64 = 1.5;
 /// Velocity per unit action (rad/s), the env's default `velocity_scale`.
 pub const ACTION_SCALE: f64 = 2.0;
+/// The arm's top joint speeds (rad/s, joints 1–7): the travel per control step of a joint
+/// driven alone at full action, over [`DT`] (measured from home; tested). A full action puts
+/// the position target 0.16 rad ahead of the observed joint. On joints 1–4 that asks more
+/// torque than the actuator's force range, so the speed is the force range over the joint's
+/// damping (87/100 in `models/kitchen.xml`, as the original). On joints 5–7 the lead shrinks
+/// to about 0.09 rad within the step and the torque drops below the force range, so they
+/// average about 1.12 rad/s rather than 12/10. These speeds bound every free-space move of
+/// the expert (gravity adds or takes a little).
+pub const ARM_TOP_SPEED: [f64; 7] = [0.86, 0.86, 0.86, 0.86, 1.12, 1.12, 1.12];
 
 /// Finger command.
 #[derive(Debug, Clone, Copy, PartialEq, Eq)]
@@ -179,6 +188,32 @@ mod tests {
             bias: [0.0; 7],
             handles: [Vector3::zeros(); NUM_SUBTASKS],
             stage: None,
+        }
+    }
+
+    #[test]
+    fn a_full_action_settles_at_the_top_speed() {
+        use olx_core::env::Env;
+        use olx_tasks::kitchen::Kitchen;
+        // One joint at a time, driven alone at full action from home; the speed is the
+        // joint's travel over the last of six control steps.
+        for (joint, sign) in [(0, 1.0), (3, 1.0), (4, 1.0), (5, 1.0), (6, -1.0)] {
+            let mut env = Kitchen::new().unwrap();
+            env.reset(0).unwrap();
+            let mut a = [0.0; 9];
+            a[joint] = sign;
+            let mut before = 0.0;
+            for _ in 0..6 {
+                before = env.data().qpos()[joint];
+                env.step(&a).unwrap();
+            }
+            let v = (env.data().qpos()[joint] - before).abs() / DT;
+            let top = ARM_TOP_SPEED[joint];
+            assert!(
+                (v - top).abs() < 0.08 * top,
+                "joint {}: {v} rad/s",
+                joint + 1
+            );
         }
     }
 

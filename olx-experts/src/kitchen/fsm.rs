@@ -17,7 +17,7 @@
 //! | `Manipulate` | gripping (`w` in the band, within 5 cm of the handle in xy, 8 cm along it); for the light, around its tip (depth > −1 cm, or > −3.5 cm once it turns or the push has begun, the tool 1.2 cm toward −x) | the subtask's motion (below) | closed (light: open) |
 //! | `Lift`, `Carry`, `Lower` | kettle gripped (see [`KitchenPhase::Lift`]) | kettle to 1.72 m, over its goal, down | closed |
 //! | `Release` | finished (`p` ≥ finish, or ≥ finish − 0.1 with `w` outside the band or `p` falling), `w` < 0.06, within 6 cm of the handle | hold | open |
-//! | `Retreat` | finished, within the retreat radius of the approach axis, not yet back to the retreat depth (−9 cm; kettle −14 cm) | 9 cm past that depth, straight back (microwave: along the tool's axis) | open |
+//! | `Retreat` | finished, within the retreat radius of the approach axis, not yet back to the retreat depth (−9 cm; kettle −14 cm); not the microwave and the slide, which go home from the release | 9 cm past that depth, straight back | open |
 //! | `Home` | finished, clear of the handle | joint-space home | open |
 //!
 //! Finish (progress): light 0.52 rad, slide 0.20 m, hinge 1.25 rad, microwave 0.58 rad, knobs
@@ -29,10 +29,10 @@
 //! Motions: light — push the lever tip 10 cm along its arc toward −x with the open fingers;
 //! slide — the handle + 7 cm along +x, the tool yawing to −45° over the first 25 cm; hinge —
 //! the handle's point on its arc 0.2 rad further open about the door's hinge (the target at
-//! most 6 cm from the tool), the tool yawed with the door less 0.7 rad (so the pull presses
-//! the handle into a pad; the orientation target at most 0.15 rad from the tool's);
-//! microwave — the handle's point 0.25 rad further along its arc (at most 2.5 cm from the
-//! tool), the tool yawed with the door; knobs — hold the knob's point and roll the tool about
+//! most 6 cm from the tool), the tool's yaw target the door's angle less 1.1 rad (so the pull
+//! presses the handle into a pad; the orientation target at most 0.15 rad from the tool's);
+//! microwave — the handle's point 0.25 rad further along its arc (at most 4 cm from the
+//! tool), the tool yawed with the door and 0.15 rad further in its opening sense; knobs — hold the knob's point and roll the tool about
 //! world +y, 40° ahead of its current orientation; kettle — lift, carry, lower
 //! ([`KitchenPhase::Lift`], [`KitchenPhase::Carry`], [`KitchenPhase::Lower`]).
 //!
@@ -127,8 +127,10 @@ struct Params {
     finish: f64,
     /// Retreat: the depth (m, < 0) the expert backs off to, and the radius of the cylinder
     /// about the approach axis within which it backs off before it returns home. It aims
-    /// [`RETREAT_OVERSHOOT`] past that depth, so it crosses it moving.
-    retreat: (f64, f64),
+    /// [`RETREAT_OVERSHOOT`] past that depth, so it crosses it moving. `None`: home straight
+    /// from the release (the microwave, whose retreat along the tool dragged the door open
+    /// for about 6 steps, and the slide; the joint-space path home clears both handles).
+    retreat: Option<(f64, f64)>,
 }
 
 fn params(task: Subtask) -> Params {
@@ -136,32 +138,32 @@ fn params(task: Subtask) -> Params {
         Subtask::Light => Params {
             pre_depth: -0.12,
             finish: 0.52,
-            retreat: (-0.09, 0.12),
+            retreat: Some((-0.09, 0.12)),
         },
         Subtask::Slide => Params {
             pre_depth: -0.10,
             finish: 0.20,
-            retreat: (-0.09, 0.12),
+            retreat: None,
         },
         Subtask::Hinge => Params {
             pre_depth: -0.14,
             finish: 1.25,
-            retreat: (-0.09, 0.2),
+            retreat: Some((-0.09, 0.2)),
         },
         Subtask::Microwave => Params {
             pre_depth: -0.14,
             finish: 0.58,
-            retreat: (-0.09, 0.12),
+            retreat: None,
         },
         Subtask::TopKnob | Subtask::BottomKnob => Params {
             pre_depth: -0.12,
             finish: 0.72,
-            retreat: (-0.09, 0.12),
+            retreat: Some((-0.09, 0.12)),
         },
         Subtask::Kettle => Params {
             pre_depth: -0.14,
             finish: 1.0,
-            retreat: (-0.14, 0.14),
+            retreat: Some((-0.14, 0.14)),
         },
     }
 }
@@ -246,8 +248,14 @@ fn microwave_anchor() -> Vector3<f64> {
 }
 
 /// Largest distance (m) of the microwave pull's target from the tool: the pull runs at up to
-/// 8·0.025 = 0.2 m/s (faster, the handle slips out of the grip).
-const DOOR_STEP: f64 = 0.025;
+/// the contact speed (8·0.04 = 0.32 m/s). Faster than 0.2 m/s the handle slipped out of a
+/// grip yawed with the door; yawed [`MICROWAVE_YAW_AHEAD`] further, the trailing pad holds it.
+const DOOR_STEP: f64 = 0.04;
+
+/// How much further (rad) than the microwave door, in its opening sense, the pull yaws the
+/// tool: the handle presses into the trailing pad (0.1–0.2 worked; 0.3 and more twisted it
+/// out of the grip).
+const MICROWAVE_YAW_AHEAD: f64 = 0.15;
 
 /// The hinge pull's target: the handle's point 0.2 rad further along its arc (nearly along
 /// the tangent; 0.35 rad pulled the door toward its hinge and slowed it), at most 6 cm from
@@ -259,6 +267,12 @@ const HINGE_STEP: f64 = 0.06;
 /// Largest rotation (rad) of the hinge pull's orientation target from the tool's: the yaw
 /// past the door is taken on gradually (at once, it twists the handle out of the grip).
 const DOOR_TURN: f64 = 0.15;
+
+/// The hinge pull's yaw target (rad) behind the door's angle: so far (with the target at
+/// most [`DOOR_TURN`] from the tool) that the tool keeps turning at 3·0.15 = 0.45 rad/s and
+/// the handle stays pressed into a pad. 0.7 pulled the door open in 101 steps alone, 1.1 in
+/// 92; at 0.5 and less the handle slipped.
+const HINGE_YAW_BEHIND: f64 = 1.1;
 
 /// The knobs' roll target (rad) ahead of the tool's orientation: ω = 3·0.7 = 2.1 rad/s,
 /// clipped to 2 (the wrist's speed bounds the turn).
@@ -336,21 +350,16 @@ pub fn command(task: Subtask, scene: &Scene) -> (KitchenPhase, Command) {
         if task != Subtask::Light && w < RELEASED_WIDTH && dist < 0.06 {
             return (KitchenPhase::Release, pose(ee, scene.ee_rot, Fingers::Open));
         }
-        // Back off along the approach axis (for the microwave, the tool's axis: the door's
-        // swing turned it, and straight back along world −y the pad would drag the door).
-        let axis = if task == Subtask::Microwave {
-            scene.ee_rot * Vector3::z()
-        } else {
-            Vector3::y()
-        };
-        let depth = d.dot(&axis);
-        let off_axis = (d - axis * depth).norm();
-        if off_axis < par.retreat.1 && depth > par.retreat.0 {
-            let target = ee + axis * (par.retreat.0 - RETREAT_OVERSHOOT - depth);
-            return (
-                KitchenPhase::Retreat,
-                free_pose(target, scene.ee_rot, Fingers::Open),
-            );
+        // Back off along the approach axis, within the cylinder about it.
+        if let Some((retreat_depth, radius)) = par.retreat {
+            let off_axis = d.x.hypot(d.z);
+            if off_axis < radius && depth > retreat_depth {
+                let target = ee + Vector3::y() * (retreat_depth - RETREAT_OVERSHOOT - depth);
+                return (
+                    KitchenPhase::Retreat,
+                    free_pose(target, scene.ee_rot, Fingers::Open),
+                );
+            }
         }
         return (KitchenPhase::Home, Command::Home);
     }
@@ -384,11 +393,12 @@ pub fn command(task: Subtask, scene: &Scene) -> (KitchenPhase, Command) {
             Subtask::Hinge => {
                 let anchor = Vector3::new(HINGE_ANCHOR[0], HINGE_ANCHOR[1], 0.0);
                 let q = scene.q[21];
-                // Yawed 0.7 rad past the door, so the pull along the arc presses the
-                // handle into the trailing pad rather than out between the fingertips.
+                // Yawed behind the door, so the pull along the arc presses the handle into
+                // the trailing pad rather than out between the fingertips.
+                let rot = yaw(q - HINGE_YAW_BEHIND) * approach;
                 pose(
                     toward(ee, about(anchor, h, HINGE_LEAD), HINGE_STEP),
-                    turn_toward(&scene.ee_rot, &(yaw(q - 0.7) * approach), DOOR_TURN),
+                    turn_toward(&scene.ee_rot, &rot, DOOR_TURN),
                     Fingers::Closed,
                 )
             }
@@ -396,7 +406,7 @@ pub fn command(task: Subtask, scene: &Scene) -> (KitchenPhase, Command) {
                 let q = scene.q[22];
                 pose(
                     toward(ee, about(microwave_anchor(), h, -0.25), DOOR_STEP),
-                    yaw(q) * approach,
+                    yaw(q - MICROWAVE_YAW_AHEAD) * approach,
                     Fingers::Closed,
                 )
             }

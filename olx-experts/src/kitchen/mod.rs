@@ -15,13 +15,14 @@
 //! **Differences from the authors' expert** (their numbers where the scene allows): the light
 //! lever is pushed between the open fingers rather than grasped; the slide and hinge approaches
 //! avoid an open hinge door (slide: under its pre-grasp point first); the door pulls yaw the
-//! tool with the door (hinge: 0.7 rad past it, so the handle presses into a pad); the kettle is
+//! tool with the door (hinge: 1.1 rad behind it, microwave 0.15 rad ahead, so the handle
+//! presses into a pad); the microwave and the slide go home straight from the release; the kettle is
 //! grasped by its left post mid-height with the tool yawed −0.4 rad and carried at 1.72 m;
 //! the authors' "approach only while" gates are replaced by the finish hysteresis (a joint that
 //! springs back after the release does not call the grasp back); the arm's velocity commands
 //! are doubled to make up for the servos' lag ([`control::SERVO_LAG_GAIN`]) and scaled
 //! together rather than clipped per joint, the door pulls are capped (microwave target within
-//! 2.5 cm of the tool; the hinge's within 6 cm, its orientation within 0.15 rad) so the faster
+//! 4 cm of the tool; the hinge's within 6 cm, its orientation within 0.15 rad) so the faster
 //! arm does not tear the handle out of the grip; free-space moves run at up to 0.8 m/s, the
 //! knobs turn at up to 2 rad/s, the manipulations stop 0.1–0.2 past the env's done test
 //! rather than at the authors' thresholds, and the retreat aims past its depth so that the

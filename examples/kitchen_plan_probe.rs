@@ -34,10 +34,7 @@ fn distance(a: &[f64], b: &[f64]) -> f64 {
 /// `obs` with its plan (and the stage, which the expert reads) replaced by `plan`.
 fn with_plan(obs: &Observation, plan: Plan) -> Observation {
     let mut obs = obs.clone();
-    for (i, v) in obs.privileged[layout::PLAN].iter_mut().enumerate() {
-        let (slot, id) = (i / 7, i % 7);
-        *v = f64::from(u8::from(plan.tasks()[slot].id() == id));
-    }
+    obs.privileged[layout::PLAN].copy_from_slice(&plan.one_hot());
     for (i, v) in obs.privileged[layout::STAGE].iter_mut().enumerate() {
         *v = f64::from(u8::from(plan.tasks()[0].id() == i));
     }
@@ -83,8 +80,7 @@ fn main() -> Result<(), Box<dyn std::error::Error>> {
     let mut expert_actions = Vec::new();
     println!("first subtask  within 0.5 of the expert  joint 1: expert | policy samples");
     for first in Subtask::ALL {
-        let others: Vec<Subtask> = Subtask::ALL.into_iter().filter(|t| *t != first).collect();
-        let obs = with_plan(&home, Plan::new([first, others[0], others[1], others[2]])?);
+        let obs = with_plan(&home, Plan::starting_with(first));
         let mut expert = ExpertName::Markovian.make(task);
         expert.reset(seed);
         let want = expert.act(&[obs.clone(), obs.clone()]);

@@ -42,9 +42,9 @@ fn alone(task: Subtask, episodes: u64, steps: usize, verbose: bool) {
             env.reset(seed).unwrap();
             env.data().qpos().to_vec()
         };
-        let others: Vec<Subtask> = Subtask::ALL.into_iter().filter(|t| *t != task).collect();
-        let plan = Plan::new([task, others[0], others[1], others[2]]).unwrap();
-        let mut history = vec![env.reset_with(seed, plan, &home).unwrap()];
+        let mut history = vec![env
+            .reset_with(seed, Plan::starting_with(task), &home)
+            .unwrap()];
         expert.reset(seed);
         let mut won = false;
         let mut n = 0;
@@ -245,9 +245,9 @@ fn segments(
         env.reset(seed).unwrap();
         env.data().qpos().to_vec()
     };
-    let others: Vec<Subtask> = Subtask::ALL.into_iter().filter(|t| *t != task).collect();
-    let plan = Plan::new([task, others[0], others[1], others[2]]).unwrap();
-    let mut history = vec![env.reset_with(seed, plan, &home).unwrap()];
+    let mut history = vec![env
+        .reset_with(seed, Plan::starting_with(task), &home)
+        .unwrap()];
     expert.reset(seed);
     // The segment of each step and the arm's joints before it.
     let mut trace: Vec<(usize, Vec<f64>)> = Vec::new();

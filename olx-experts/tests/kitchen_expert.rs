@@ -9,11 +9,6 @@ use olx_experts::Expert;
 use olx_tasks::kitchen::{load_model, Kitchen, KitchenConfig, Plan, Subtask};
 use proptest::prelude::*;
 
-fn plan_starting_with(task: Subtask) -> Plan {
-    let others: Vec<Subtask> = Subtask::ALL.into_iter().filter(|t| *t != task).collect();
-    Plan::new([task, others[0], others[1], others[2]]).unwrap()
-}
-
 /// Runs the expert on `task` alone from the reset state for at most `steps` steps; returns the
 /// observations (first at the reset) and actions, and whether the stage advanced.
 fn run(
@@ -31,7 +26,7 @@ fn run(
     env.reset(seed).unwrap();
     let home = env.data().qpos().to_vec();
     let mut obs = vec![env
-        .reset_with(seed, plan_starting_with(task), &home)
+        .reset_with(seed, Plan::starting_with(task), &home)
         .unwrap()];
     let mut expert = KitchenExpert::new(&model).unwrap();
     expert.reset(seed);

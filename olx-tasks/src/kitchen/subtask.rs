@@ -211,6 +211,25 @@ impl Plan {
         Plan([all[0], all[1], all[2], all[3]])
     }
 
+    /// The plan that starts with `task`, then the first three other subtasks in id order
+    /// (a subtask run alone: the stage advances once `task` is done and the arm is home).
+    ///
+    /// ```
+    /// use olx_tasks::kitchen::{Plan, Subtask};
+    ///
+    /// let plan = Plan::starting_with(Subtask::Hinge);
+    /// assert_eq!(plan.tasks()[0], Subtask::Hinge);
+    /// assert_eq!(plan.tasks()[1], Subtask::Microwave);
+    /// ```
+    pub fn starting_with(task: Subtask) -> Plan {
+        let mut tasks = [task; PLAN_LEN];
+        let others = Subtask::ALL.into_iter().filter(|t| *t != task);
+        for (slot, other) in tasks[1..].iter_mut().zip(others) {
+            *slot = other;
+        }
+        Plan(tasks)
+    }
+
     /// The subtasks in order.
     pub fn tasks(&self) -> &[Subtask; PLAN_LEN] {
         &self.0

@@ -2,7 +2,7 @@
 # Installs the system packages olx needs on Debian 12 (run as root):
 #   MuJoCo 2.2.2 and its sample models, libclang for bindgen, Mesa EGL and OSMesa for
 #   offscreen rendering, SLURM's daemons and client for job-array sweeps, and X11 for the
-#   teleop window (Xvfb and xdotool to test it). Idempotent:
+#   teleop window (Xvfb and xdotool to test it) and udev for its gamepads. Idempotent:
 #   packages already present are left alone.
 set -euo pipefail
 
@@ -16,6 +16,7 @@ packages=(
   munge slurmctld slurmd slurm-client   # a one-node SLURM for `olx sweep --slurm` (scripts/slurm_local.sh)
   libx11-6 libxcursor1 # the `olx teleop` window (X11)
   xvfb xdotool         # a virtual display and key presses for the teleop test
+  libudev-dev pkg-config   # gamepads for `olx teleop` (gilrs reads them through udev)
 )
 
 missing=()

@@ -295,6 +295,35 @@ impl TaskName {
         }
     }
 
+    /// The tools whose positions [`TaskName::end_effectors`] reads from an observation: the
+    /// pusher (Push-T), the Panda's `tcp` site, both ARX-5 tools (left first); none for
+    /// Kitchen, whose observations hold joint angles, not the tool's position.
+    pub fn end_effector_names(self) -> &'static [&'static str] {
+        match self {
+            Self::PushTM | Self::PushTD => &["pusher"],
+            Self::GearInsertion | Self::FurnitureOneLeg => &["tcp"],
+            Self::Kitchen => &[],
+            Self::SinglePillDispense | Self::SlipIntoBaggie => &["left_tool", "right_tool"],
+        }
+    }
+
+    /// The world positions (m) of [`TaskName::end_effector_names`] in `obs`'s `proprio`, in
+    /// that order: the pusher's `(x, y)` at height 0, the Panda's `proprio[0..3]`, each
+    /// ARX-5 arm's first three of its eight values. Empty when `proprio` is too short.
+    pub fn end_effectors(self, obs: &Observation) -> Vec<[f64; 3]> {
+        let p = &obs.proprio;
+        let at = |i: usize| p.get(i..i + 3).map(|v| [v[0], v[1], v[2]]);
+        let found: Option<Vec<[f64; 3]>> = match self {
+            Self::PushTM | Self::PushTD => p.get(0..2).map(|v| vec![[v[0], v[1], 0.0]]),
+            Self::GearInsertion | Self::FurnitureOneLeg => at(0).map(|v| vec![v]),
+            Self::Kitchen => Some(Vec::new()),
+            Self::SinglePillDispense | Self::SlipIntoBaggie => {
+                at(0).zip(at(8)).map(|(l, r)| vec![l, r])
+            }
+        };
+        found.unwrap_or_default()
+    }
+
     /// The time limit of `expert`'s demos when it differs from the task's own (`None`): 900
     /// steps for the non-Markovian FurnitureSimOneLeg expert, FurnitureBench's cap for that
     /// data (its episodes are longer; evaluation keeps the task's 700), and 800 for Kitchen
@@ -919,6 +948,10 @@ impl Expert for TaskExpert {
     fn keep_episode(&self) -> bool {
         self.expert_ref().keep_episode()
     }
+
+    fn state_label(&self, obs_history: &[Observation]) -> Option<String> {
+        self.expert_ref().state_label(obs_history)
+    }
 }
 
 #[cfg(test)]
@@ -1070,5 +1103,33 @@ mod tests {
             .unwrap_err();
         assert_eq!(e.key, "tee_pose");
         assert!(e.to_string().contains("subtask_sequence"), "{e}");
+    }
+
+    #[test]
+    fn every_scripted_expert_names_its_state_and_none_without_an_observation() {
+        for task in TASKS {
+            let mut env = task.make_env().unwrap();
+            let first = env.reset(7).unwrap();
+            for expert in EXPERTS {
+                let mut x = expert.make(task);
+                x.reset(7);
+                assert_eq!(x.state_label(&[]), None, "{task} {expert}");
+                let mut history = vec![first.clone()];
+                let mut labels = Vec::new();
+                for _ in 0..3 {
+                    let action = x.act(&history);
+                    let label = x.state_label(&history);
+                    assert!(
+                        label.as_deref().is_some_and(|l| !l.is_empty()),
+                        "{task} {expert}: {label:?}"
+                    );
+                    labels.push(label.unwrap());
+                    history.push(env.step(&action).unwrap().obs);
+                }
+                // Restart the env for the next expert.
+                env.reset(7).unwrap();
+                println!("{task} {expert}: {labels:?}");
+            }
+        }
     }
 }

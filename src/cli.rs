@@ -34,8 +34,13 @@ use crate::evaluate::{
 use crate::experiment::{results_markdown, run_experiment, ExperimentConfig};
 use crate::quickstart::{run_quickstart, QuickstartConfig};
 use crate::report::{format_table, read_episodes_csv, success_horizon};
+use crate::rollout_log::{
+    log_expert_episodes, log_policy_episodes, write_rrd, LogSettings, RolloutLogError,
+    RERUN_ENABLED,
+};
 use crate::training::{train_policy, TrainJobConfig};
 use clap::{Args, Parser, Subcommand};
+use olx_tasks::pusht::ImageObsConfig;
 use serde::{de::DeserializeOwned, Serialize};
 use std::path::{Path, PathBuf};
 
@@ -125,6 +130,10 @@ pub enum Command {
     SweepMerge(SweepMergeArgs),
     /// Evaluate one policy at a few execution horizons (a one-policy sweep).
     Eval(EvalArgs),
+    /// Run a task's scripted expert on a few seeds and print how each episode ended and the
+    /// states its state machine went through; --rerun logs the episodes (camera images,
+    /// end-effector traces, actions, the state) to a rerun recording.
+    Expert(ExpertArgs),
     /// Redraw the success-horizon table and plot from a sweep's episodes.csv.
     Plot(PlotArgs),
     /// Run the quick-start experiment: demos → training → sweep for each expert.
@@ -169,7 +178,8 @@ pub enum Command {
     ImportDp(ConfigArgs),
     /// Drive the Push-T pusher by hand in a window (arrow keys/WASD, or the mouse) at 10 Hz and
     /// save the episodes as demos (`expert = "<task>/human"`). Keys: task, episodes, out,
-    /// seed_base, input ("keys" | "mouse"), speed, view, fps, max_steps, keep_failures.
+    /// seed_base, input ("keys" | "mouse" | "gamepad"), speed, view, fps, max_steps,
+    /// keep_failures.
     /// Backspace discards an episode, Escape stops.
     Teleop(ConfigArgs),
     /// Export a demo store as a LeRobotDataset v3.0 folder (Parquet data and episode files,
@@ -357,6 +367,34 @@ pub struct EvalArgs {
     /// --t-exec, into `<out>/videos/`.
     #[arg(long, value_delimiter = ',')]
     pub gif_seeds: Vec<u64>,
+    /// Also log the best checkpoint's episodes of the --gif-seeds (100000 if none) at every
+    /// --t-exec to rerun, as `<out>/rollouts.rrd`: camera images, end-effector traces,
+    /// actions and the Markovian expert's state (needs the `rerun` feature).
+    #[arg(long)]
+    pub rerun: bool,
+}
+
+/// Arguments of `olx expert`.
+#[derive(Debug, Clone, Args)]
+pub struct ExpertArgs {
+    /// The task.
+    #[arg(long, default_value = "pusht-m")]
+    pub task: crate::catalog::TaskName,
+    /// The expert: "markovian" or "non_markovian" (the paper's injections).
+    #[arg(long, default_value = "markovian")]
+    pub expert: crate::catalog::ExpertName,
+    /// Reset seeds, comma-separated: one episode each.
+    #[arg(long, value_delimiter = ',', default_value = "0")]
+    pub seeds: Vec<u64>,
+    /// Time limit in control steps (default: the task's; Kitchen's demos' 800).
+    #[arg(long)]
+    pub max_steps: Option<usize>,
+    /// Log the episodes to rerun at this path (`.rrd`; needs the `rerun` feature).
+    #[arg(long)]
+    pub rerun: Option<PathBuf>,
+    /// Side of the logged camera images in pixels (0: no images).
+    #[arg(long, default_value_t = 96)]
+    pub image_size: u32,
 }
 
 /// Arguments of `olx plot`.
@@ -569,6 +607,7 @@ pub fn run(cli: Cli) -> Result<(), Box<dyn std::error::Error>> {
                 ..VideoSettings::default()
             });
             let (name, checkpoint, task) = (a.name.clone(), a.checkpoint.clone(), a.task);
+            let t_exec = a.t_exec.clone();
             let cfg = SweepJobConfig {
                 task: a.task,
                 out: a.out.clone(),
@@ -598,6 +637,66 @@ pub fn run(cli: Cli) -> Result<(), Box<dyn std::error::Error>> {
                 for g in record_policy_gifs(task, &best, &name, &v, &a.out.join("videos"))? {
                     println!("  {} ({:?})", g.path.display(), g.outcome);
                 }
+            }
+            if a.rerun {
+                let best = expand_checkpoints(&checkpoint, 1)?.remove(0);
+                let seeds = if a.gif_seeds.is_empty() {
+                    vec![100_000]
+                } else {
+                    a.gif_seeds.clone()
+                };
+                let settings = LogSettings {
+                    seeds,
+                    ..LogSettings::default()
+                };
+                let logs = log_policy_episodes(task, &best, &name, &t_exec, &settings)?;
+                let path = a.out.join("rollouts.rrd");
+                write_rrd(&path, &logs)?;
+                println!("logged {} episodes to {}", logs.len(), path.display());
+            }
+        }
+        Command::Expert(a) => {
+            if let Some(path) = &a.rerun {
+                if !RERUN_ENABLED {
+                    return Err(RolloutLogError::NoRerun { path: path.clone() }.into());
+                }
+            }
+            let mut expert = a.expert.make_with(a.task, &Default::default())?;
+            let settings = LogSettings {
+                seeds: a.seeds.clone(),
+                images: (a.image_size > 0)
+                    .then(|| ImageObsConfig::new(a.image_size, a.image_size, &[])),
+                max_steps: a.max_steps,
+            };
+            let label = a.expert.to_string();
+            let logs = log_expert_episodes(a.task, &mut expert, &label, &settings)?;
+            for l in &logs {
+                let o = &l.outcome;
+                let states = l
+                    .states
+                    .iter()
+                    .flatten()
+                    .fold(Vec::<&str>::new(), |mut v, s| {
+                        if v.last() != Some(&s.as_str()) {
+                            v.push(s);
+                        }
+                        v
+                    });
+                println!(
+                    "seed {}: {} in {} steps; states: {}",
+                    o.seed,
+                    if o.success {
+                        "success"
+                    } else {
+                        o.failure.as_deref().unwrap_or("failure")
+                    },
+                    o.steps,
+                    states.join(" → ")
+                );
+            }
+            if let Some(path) = &a.rerun {
+                write_rrd(path, &logs)?;
+                println!("logged {} episodes to {}", logs.len(), path.display());
             }
         }
         Command::Plot(a) => {

@@ -26,6 +26,7 @@ pub mod ppo_expert;
 mod progress;
 pub mod quickstart;
 pub mod report;
+pub mod rollout_log;
 pub mod slurm;
 pub mod teleop;
 pub mod training;

@@ -6,7 +6,9 @@
 //!
 //! Controls: the arrow keys or WASD move the pusher as seen in the window (`speed` × the
 //! largest step per key press held for one step); with `input = "mouse"`, holding the left
-//! button drags the pusher toward the cursor. Backspace discards the episode and starts the
+//! button drags the pusher toward the cursor; with `input = "gamepad"` (the `gamepad` feature,
+//! through gilrs), the left stick or the D-pad moves it, the stick's deflection setting the
+//! speed. Backspace discards the episode and starts the
 //! next one, Escape (or closing the window) stops, keeping the episodes already saved. An
 //! episode ends as the scripted ones do: on success, failure or the time limit; only
 //! successful ones are kept unless `keep_failures` is set.
@@ -37,6 +39,8 @@ pub enum Input {
     Keys,
     /// The cursor, while the left button is held.
     Mouse,
+    /// The first connected gamepad's left stick or D-pad (the `gamepad` feature).
+    Gamepad,
 }
 
 /// Settings of `olx teleop` (TOML; every field has a default).
@@ -52,7 +56,7 @@ pub struct TeleopConfig {
     pub out: PathBuf,
     /// Episode `i` resets with seed `seed_base + i` (default 0).
     pub seed_base: u64,
-    /// Keys (default) or mouse.
+    /// Keys (default), mouse or gamepad.
     pub input: Input,
     /// Fraction of the largest step (`max_delta`, 5 cm) a held key moves the pusher per
     /// control step (default 0.4).
@@ -108,6 +112,10 @@ pub enum TeleopError {
         /// What is wrong.
         why: String,
     },
+    /// No gamepad to read: none connected, no access to the input devices, or a build
+    /// without the `gamepad` feature.
+    #[error("teleop input = \"gamepad\": {0}")]
+    Gamepad(String),
     /// The window could not be opened (no display: set DISPLAY, or run under Xvfb).
     #[error("cannot open the teleop window (is DISPLAY set? under no display, run Xvfb): {0}")]
     Window(String),
@@ -155,6 +163,11 @@ pub fn run_teleop(cfg: &TeleopConfig) -> Result<TeleopReport, TeleopError> {
             format!("{} is not in 1..=480", cfg.view),
         ));
     }
+    // The gamepad first: without one, nothing is written.
+    let mut pad = match cfg.input {
+        Input::Gamepad => Some(gamepad::Pad::open()?),
+        _ => None,
+    };
     let schema = demo_schema(cfg.task)?;
     let images = ImageObsConfig::new(cfg.view, cfg.view, &["overhead"]);
     let mut env = cfg.task.make_env_with(Some(images), cfg.max_steps)?;
@@ -220,6 +233,7 @@ pub fn run_teleop(cfg: &TeleopConfig) -> Result<TeleopReport, TeleopError> {
             let (dx, dy) = match cfg.input {
                 Input::Keys => keys_direction(&window),
                 Input::Mouse => mouse_direction(&window, obs, side),
+                Input::Gamepad => pad.as_mut().map_or((0.0, 0.0), |p| p.direction()),
             };
             // The overhead camera looks down with the image's up along world +x and its
             // right along world −y.
@@ -281,6 +295,102 @@ fn draw(obs: &Observation, buffer: &mut [u32]) {
     }
 }
 
+/// Stick deflections below this (of 1) count as none.
+pub const STICK_DEADZONE: f64 = 0.15;
+
+/// A gamepad's direction in the image (right, up), each in −1..=1, from its left stick
+/// (`x` right, `y` up, each in −1..=1) and D-pad (`right`, `left`, `up`, `down` held). A
+/// held D-pad button gives a full step along its axis; otherwise the stick gives a step
+/// growing from 0 at [`STICK_DEADZONE`] to full at full deflection, in the stick's direction.
+pub fn gamepad_direction(x: f64, y: f64, dpad: [bool; 4]) -> (f64, f64) {
+    let [right, left, up, down] = dpad;
+    if dpad.iter().any(|&b| b) {
+        let axis = |plus: bool, minus: bool| plus as i8 as f64 - minus as i8 as f64;
+        return (axis(right, left), axis(up, down));
+    }
+    let (x, y) = (finite_or_zero(x), finite_or_zero(y));
+    let n = x.hypot(y);
+    if n <= STICK_DEADZONE {
+        return (0.0, 0.0);
+    }
+    let s = ((n - STICK_DEADZONE) / (1.0 - STICK_DEADZONE)).min(1.0) / n;
+    ((x * s).clamp(-1.0, 1.0), (y * s).clamp(-1.0, 1.0))
+}
+
+fn finite_or_zero(v: f64) -> f64 {
+    if v.is_finite() {
+        v
+    } else {
+        0.0
+    }
+}
+
+#[cfg(feature = "gamepad")]
+mod gamepad {
+    use super::{gamepad_direction, TeleopError};
+    use gilrs::{Axis, Button, Gilrs};
+
+    /// The connected gamepads, read through gilrs.
+    pub(super) struct Pad {
+        gilrs: Gilrs,
+    }
+
+    impl Pad {
+        /// Opens gilrs; errors when it cannot read input devices or finds no gamepad.
+        pub(super) fn open() -> Result<Self, TeleopError> {
+            let gilrs = Gilrs::new()
+                .map_err(|e| TeleopError::Gamepad(format!("cannot read the input devices: {e}")))?;
+            if gilrs.gamepads().next().is_none() {
+                return Err(TeleopError::Gamepad(
+                    "no gamepad is connected (gilrs found none)".into(),
+                ));
+            }
+            Ok(Self { gilrs })
+        }
+
+        /// The first connected gamepad's direction now ([`gamepad_direction`]); none when
+        /// it was unplugged.
+        pub(super) fn direction(&mut self) -> (f64, f64) {
+            while self.gilrs.next_event().is_some() {}
+            let Some((_, pad)) = self.gilrs.gamepads().next() else {
+                return (0.0, 0.0);
+            };
+            let dpad = [
+                Button::DPadRight,
+                Button::DPadLeft,
+                Button::DPadUp,
+                Button::DPadDown,
+            ]
+            .map(|b| pad.is_pressed(b));
+            gamepad_direction(
+                pad.value(Axis::LeftStickX) as f64,
+                pad.value(Axis::LeftStickY) as f64,
+                dpad,
+            )
+        }
+    }
+}
+
+#[cfg(not(feature = "gamepad"))]
+mod gamepad {
+    use super::TeleopError;
+
+    pub(super) struct Pad;
+
+    impl Pad {
+        pub(super) fn open() -> Result<Self, TeleopError> {
+            Err(TeleopError::Gamepad(
+                "olx was built without the `gamepad` feature (build it with `--features gamepad`)"
+                    .into(),
+            ))
+        }
+
+        pub(super) fn direction(&mut self) -> (f64, f64) {
+            (0.0, 0.0)
+        }
+    }
+}
+
 /// The held keys' direction in the image (right, up), each in −1..=1.
 fn keys_direction(window: &Window) -> (f64, f64) {
     let held = |a: Key, b: Key| window.is_key_down(a) || window.is_key_down(b);
@@ -321,4 +431,58 @@ fn pusher_pixel(obs: &Observation, side: usize) -> (f64, f64) {
     let right = -(y - 0.05) / half_m;
     let up = (x + 0.12) / half_m;
     (half + right * half, half - up * half)
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn the_stick_has_a_deadzone_and_keeps_its_direction() {
+        let none = [false; 4];
+        assert_eq!(gamepad_direction(0.1, -0.1, none), (0.0, 0.0));
+        assert_eq!(gamepad_direction(f64::NAN, 0.05, none), (0.0, 0.0));
+        let (x, y) = gamepad_direction(1.0, 0.0, none);
+        assert!((x - 1.0).abs() < 1e-12 && y == 0.0);
+        // Half way between the deadzone and full deflection: half a step, same direction.
+        let n = (1.0 + STICK_DEADZONE) / 2.0;
+        let (x, y) = gamepad_direction(-n * 0.6, n * 0.8, none);
+        assert!((x.hypot(y) - 0.5).abs() < 1e-12, "{x} {y}");
+        assert!((x / y + 0.75).abs() < 1e-12);
+        // A diagonal at full deflection stays within the unit square.
+        let (x, y) = gamepad_direction(1.0, 1.0, none);
+        assert!(x <= 1.0 && y <= 1.0 && x > 0.7 && y > 0.7);
+    }
+
+    #[test]
+    fn the_dpad_gives_full_steps_over_the_stick() {
+        assert_eq!(
+            gamepad_direction(0.0, 0.0, [true, false, false, false]),
+            (1.0, 0.0)
+        );
+        assert_eq!(
+            gamepad_direction(0.9, 0.9, [false, true, false, true]),
+            (-1.0, -1.0)
+        );
+        assert_eq!(
+            gamepad_direction(0.0, 0.0, [true, true, true, false]),
+            (0.0, 1.0)
+        );
+    }
+
+    #[test]
+    fn a_gamepad_session_without_a_gamepad_names_the_problem_and_writes_nothing() {
+        let dir = tempfile::tempdir().unwrap();
+        let out = dir.path().join("human.zarr");
+        let cfg = TeleopConfig {
+            input: Input::Gamepad,
+            out: out.clone(),
+            ..TeleopConfig::default()
+        };
+        // This machine has no gamepad (and with the feature off, no gamepad support).
+        let e = run_teleop(&cfg).unwrap_err();
+        assert!(matches!(e, TeleopError::Gamepad(_)), "{e}");
+        assert!(e.to_string().contains("gamepad"), "{e}");
+        assert!(!out.exists());
+    }
 }

@@ -246,6 +246,12 @@ impl Expert for BaggieExpert {
     }
 
     fn reset(&mut self, _seed: u64) {}
+
+    /// The phase of the newest observation.
+    fn state_label(&self, obs_history: &[Observation]) -> Option<String> {
+        let v = view(&self.config, obs_history.last()?);
+        Some(format!("{:?}", phase(&self.config, &v)))
+    }
 }
 
 /// The paper's injections for the baggie task (TOML table; every field has a default).
@@ -312,6 +318,7 @@ impl Expert for NonMarkovianBaggieExpert {
         let Some(obs) = obs_history.last() else {
             return vec![0.0; 14];
         };
+        self.latent.begin_step();
         let c = &self.rules.config;
         let v = view(c, obs);
         let ph = phase(c, &v);
@@ -329,6 +336,14 @@ impl Expert for NonMarkovianBaggieExpert {
             }
         }
         action(c, &v, ph)
+    }
+
+    /// The phase of the newest observation, with `" (pause)"` or `" (shake)"` when the last
+    /// step was an injection.
+    fn state_label(&self, obs_history: &[Observation]) -> Option<String> {
+        let c = &self.rules.config;
+        let v = view(c, obs_history.last()?);
+        Some(self.latent.label(&phase(c, &v)))
     }
 
     fn reset(&mut self, seed: u64) {

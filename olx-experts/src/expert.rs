@@ -30,6 +30,27 @@ pub trait Expert: Send {
     fn keep_episode(&self) -> bool {
         true
     }
+
+    /// The name of the state machine's state for the newest observation of `obs_history`,
+    /// as of the last [`Expert::act`] on that history (e.g. `"Kettle/Grasp"`, `"Insert
+    /// (pause)"`), for rollout logs and visualization. A Markovian expert recomputes it from
+    /// the observation; a non-Markovian one reports its stored state and what its last step
+    /// did. `None` (the default) for experts without a state machine (a learned agent) and
+    /// for an empty history or an observation the expert cannot read.
+    fn state_label(&self, obs_history: &[Observation]) -> Option<String> {
+        let _ = obs_history;
+        None
+    }
+}
+
+/// `state`, followed by what the last step did when it was not the state machine's own
+/// action (`plain` false): `"Grasp (sticky)"`. For [`Expert::state_label`].
+pub(crate) fn with_mode(state: String, mode: &impl std::fmt::Debug, plain: bool) -> String {
+    if plain {
+        state
+    } else {
+        format!("{state} ({})", format!("{mode:?}").to_lowercase())
+    }
 }
 
 /// An expert's random stream for the episode seeded by `seed`: ChaCha8 keyed by `seed` on
@@ -97,6 +118,19 @@ pub(crate) struct ShakesAndPause {
     /// The progress at which to pause, and pause steps left.
     pause_at: f64,
     pause_left: u32,
+    /// What the current step did, as far as the injections go (for [`Expert::state_label`]).
+    last: LatentStep,
+}
+
+/// What an ARX-5 expert's step did, as far as its injections go.
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub(crate) enum LatentStep {
+    /// The rules' own action.
+    Rules,
+    /// A pause step (hold).
+    Pause,
+    /// A shake step.
+    Shake,
 }
 
 /// How [`ShakesAndPause::draw`] draws the counts.
@@ -119,7 +153,23 @@ impl ShakesAndPause {
             shake_steps: 1,
             pause_at: f64::INFINITY,
             pause_left: 0,
+            last: LatentStep::Rules,
         }
+    }
+
+    /// Starts a control step: until [`Self::pause`] or [`Self::shake`] fires, the step is the
+    /// rules' own.
+    pub(crate) fn begin_step(&mut self) {
+        self.last = LatentStep::Rules;
+    }
+
+    /// `phase` with what the current step did when it was an injection: `"Insert (shake)"`.
+    pub(crate) fn label(&self, phase: &impl std::fmt::Debug) -> String {
+        with_mode(
+            format!("{phase:?}"),
+            &self.last,
+            self.last == LatentStep::Rules,
+        )
     }
 
     /// Draws an episode's counts from `rng`: whether to shake and an even number of
@@ -145,6 +195,7 @@ impl ShakesAndPause {
     pub(crate) fn pause(&mut self, progress: f64) -> bool {
         if self.pause_left > 0 && progress >= self.pause_at {
             self.pause_left -= 1;
+            self.last = LatentStep::Pause;
             true
         } else {
             false
@@ -158,6 +209,7 @@ impl ShakesAndPause {
             return None;
         }
         self.shake_left -= 1;
+        self.last = LatentStep::Shake;
         let half = (self.shake_step / self.shake_steps) % 2;
         self.shake_step += 1;
         Some(if half == 0 { amplitude } else { -amplitude })

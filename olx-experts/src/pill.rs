@@ -196,6 +196,12 @@ impl Expert for PillExpert {
     }
 
     fn reset(&mut self, _seed: u64) {}
+
+    /// The phase of the newest observation.
+    fn state_label(&self, obs_history: &[Observation]) -> Option<String> {
+        let v = view(obs_history.last()?);
+        Some(format!("{:?}", phase(&self.config, &v)))
+    }
 }
 
 /// The paper's injections for the pill task (TOML table; every field has a default).
@@ -262,6 +268,7 @@ impl Expert for NonMarkovianPillExpert {
         let Some(obs) = obs_history.last() else {
             return vec![0.0; 14];
         };
+        self.latent.begin_step();
         let c = &self.rules.config;
         let v = view(obs);
         let ph = phase(c, &v);
@@ -276,6 +283,13 @@ impl Expert for NonMarkovianPillExpert {
             }
         }
         action(c, &v, ph, 0.0)
+    }
+
+    /// The phase of the newest observation, with `" (pause)"` or `" (shake)"` when the last
+    /// step was an injection.
+    fn state_label(&self, obs_history: &[Observation]) -> Option<String> {
+        let v = view(obs_history.last()?);
+        Some(self.latent.label(&phase(&self.rules.config, &v)))
     }
 
     fn reset(&mut self, seed: u64) {

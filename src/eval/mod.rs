@@ -37,7 +37,7 @@ pub use error::EvalError;
 pub use policy::{
     Chunk, ChunkPolicy, DiffusionAdapter, ExpertPolicy, HistoryPolicy, ObsField, PolicyInputs,
 };
-pub use record::{ActionLogEnv, RecordingEnv};
+pub use record::{ActionLogEnv, RecordingEnv, TraceEnv};
 pub use rollout::{rollout, EpisodeOutcome, RolloutConfig, RolloutOutput, RolloutStats};
 pub(crate) use sweep::validate as validate_sweep;
 pub use sweep::{sweep, sweep_seeds, write_sweep_outputs, PolicyEntry, SweepConfig, SweepSummary};

@@ -146,3 +146,74 @@ impl<E: Env> Env for ActionLogEnv<E> {
         self.inner.restore(state)
     }
 }
+
+/// An [`Env`] wrapper that keeps every observation and action of the episode it runs (the
+/// reset observation first, then one observation per step), so an episode run by
+/// [`super::rollout`] can be logged whole (e.g. to rerun, [`crate::rollout_log`]). A reset
+/// starts a new episode; a restore starts a new one from the restored observation.
+#[derive(Debug)]
+pub struct TraceEnv<E> {
+    inner: E,
+    observations: Vec<Observation>,
+    actions: Vec<Vec<f64>>,
+}
+
+impl<E: Env> TraceEnv<E> {
+    /// Wraps `inner`.
+    pub fn new(inner: E) -> Self {
+        Self {
+            inner,
+            observations: Vec::new(),
+            actions: Vec::new(),
+        }
+    }
+
+    /// Takes the current episode's observations (`actions + 1` of them after a reset) and
+    /// actions, leaving both empty.
+    pub fn take_trace(&mut self) -> (Vec<Observation>, Vec<Vec<f64>>) {
+        (
+            std::mem::take(&mut self.observations),
+            std::mem::take(&mut self.actions),
+        )
+    }
+
+    /// The wrapped env.
+    pub fn inner(&self) -> &E {
+        &self.inner
+    }
+}
+
+impl<E: Env> Env for TraceEnv<E> {
+    fn spec(&self) -> &EnvSpec {
+        self.inner.spec()
+    }
+
+    fn reset(&mut self, seed: u64) -> Result<Observation, EnvError> {
+        let obs = self.inner.reset(seed)?;
+        self.observations = vec![obs.clone()];
+        self.actions.clear();
+        Ok(obs)
+    }
+
+    fn step(&mut self, action: &[f64]) -> Result<Step, EnvError> {
+        let step = self.inner.step(action)?;
+        self.actions.push(action.to_vec());
+        self.observations.push(step.obs.clone());
+        Ok(step)
+    }
+
+    fn observation(&self) -> Result<Observation, EnvError> {
+        self.inner.observation()
+    }
+
+    fn snapshot(&self) -> Result<EnvState, EnvError> {
+        self.inner.snapshot()
+    }
+
+    fn restore(&mut self, state: &EnvState) -> Result<Observation, EnvError> {
+        let obs = self.inner.restore(state)?;
+        self.observations = vec![obs.clone()];
+        self.actions.clear();
+        Ok(obs)
+    }
+}

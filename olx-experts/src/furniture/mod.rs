@@ -685,6 +685,12 @@ impl Expert for MarkovianOneLegExpert {
     }
 
     fn reset(&mut self, _seed: u64) {}
+
+    /// The phase of the newest observation ([`MarkovianOneLegExpert::phase`]).
+    fn state_label(&self, obs_history: &[Observation]) -> Option<String> {
+        let v = OneLegView::of(obs_history.last()?)?;
+        Some(format!("{:?}", self.phase(&v)))
+    }
 }
 
 #[cfg(test)]

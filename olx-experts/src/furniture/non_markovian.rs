@@ -698,6 +698,21 @@ impl Expert for NonMarkovianOneLegExpert {
         self.base.action_toward(&v, &target)
     }
 
+    /// The stored phase, with what the last step did when it was not the state machine's
+    /// own action (`"Insert (sticky)"`).
+    fn state_label(&self, obs_history: &[Observation]) -> Option<String> {
+        obs_history.last().and_then(OneLegView::of)?;
+        if self.mode == OneLegMode::Fallback {
+            return None;
+        }
+        let state = format!("{:?}", self.phase?);
+        Some(crate::expert::with_mode(
+            state,
+            &self.mode,
+            self.mode == OneLegMode::Fsm,
+        ))
+    }
+
     /// Forgets the episode and draws its latent variables from `seed`.
     fn reset(&mut self, seed: u64) {
         let lp = self.cfg.latent_plan.clone();

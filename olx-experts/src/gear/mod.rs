@@ -491,6 +491,12 @@ impl Expert for MarkovianGearExpert {
         }
     }
 
+    /// The phase of the newest observation ([`MarkovianGearExpert::phase`]).
+    fn state_label(&self, obs_history: &[Observation]) -> Option<String> {
+        let v = GearView::of(obs_history.last()?)?;
+        Some(format!("{:?}", self.phase(&v)))
+    }
+
     /// Restarts the noise stream from `seed` (a no-op for the clean expert).
     fn reset(&mut self, seed: u64) {
         if self.rng.is_some() {

@@ -735,6 +735,21 @@ impl Expert for NonMarkovianGearExpert {
         self.base.action_toward(&v.tool, &target)
     }
 
+    /// The stored phase, with what the last step did when it was not the state machine's
+    /// own action (`"Insert (align)"`).
+    fn state_label(&self, obs_history: &[Observation]) -> Option<String> {
+        obs_history.last().and_then(GearView::of)?;
+        if self.mode == GearMode::Fallback {
+            return None;
+        }
+        let state = format!("{:?}", self.phase);
+        Some(crate::expert::with_mode(
+            state,
+            &self.mode,
+            self.mode == GearMode::Fsm,
+        ))
+    }
+
     /// Forgets the episode and draws its latent variables from `seed`: the latent-plan
     /// offsets, and fresh streams for the sticky delays, maneuvers and pause schedule.
     fn reset(&mut self, seed: u64) {

@@ -170,6 +170,22 @@ impl Expert for KitchenExpert {
         self.visited.clear();
         self.oscillated = false;
     }
+
+    /// The subtask and phase of the last step ([`stage_label`]: `"Kettle/Grasp"`, `"Home"`
+    /// once the plan is through).
+    fn state_label(&self, obs_history: &[Observation]) -> Option<String> {
+        obs_history.last()?;
+        self.last.map(stage_label)
+    }
+}
+
+/// A (subtask, phase) pair as a label: `"Microwave/Pull"`, or the phase alone (`"Home"`)
+/// once the plan is through.
+pub fn stage_label((task, phase): (Option<Subtask>, KitchenPhase)) -> String {
+    match task {
+        Some(t) => format!("{t:?}/{phase:?}"),
+        None => format!("{phase:?}"),
+    }
 }
 
 #[cfg(test)]

@@ -304,6 +304,23 @@ impl Expert for NonMarkovianKitchenExpert {
         self.base.keep_episode()
     }
 
+    /// The stage the expert last acted in ([`super::stage_label`]), with what the last step
+    /// did when it was not the state machine's command (`"Kettle/Lift (sticky)"`).
+    fn state_label(&self, obs_history: &[Observation]) -> Option<String> {
+        obs_history.last()?;
+        if self.mode == KitchenMode::Fallback {
+            return None;
+        }
+        let state = self
+            .acted
+            .map_or_else(|| "start".to_string(), super::stage_label);
+        Some(crate::expert::with_mode(
+            state,
+            &self.mode,
+            self.mode == KitchenMode::Fsm,
+        ))
+    }
+
     /// Clears the phase record and draws the episode's latent streams from `seed`.
     fn reset(&mut self, seed: u64) {
         self.base.reset(seed);

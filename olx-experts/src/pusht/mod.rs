@@ -149,6 +149,17 @@ impl Decision {
             _ => false,
         }
     }
+
+    /// A short name of the decision's phase: `"approach <candidate>"`, `"push edge <edge>"`,
+    /// `"return"` or `"hold"`.
+    pub fn label(&self) -> String {
+        match self {
+            Decision::Approach { candidate } => format!("approach {candidate}"),
+            Decision::Push { edge, .. } => format!("push edge {edge}"),
+            Decision::Return => "return".to_string(),
+            Decision::Hold => "hold".to_string(),
+        }
+    }
 }
 
 /// A decision and where it puts the pusher next (world frame, m; before the per-step travel
@@ -651,4 +662,10 @@ impl Expert for MarkovianPushExpert {
 
     /// Nothing to forget and no latent variables: the seed is unused.
     fn reset(&mut self, _seed: u64) {}
+
+    /// The planner's decision ([`Decision::label`]).
+    fn state_label(&self, obs_history: &[Observation]) -> Option<String> {
+        let (pusher, tee) = Self::read(obs_history.last()?)?;
+        Some(self.plan(pusher, tee).decision.label())
+    }
 }

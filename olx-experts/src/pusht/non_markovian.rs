@@ -675,6 +675,23 @@ impl Expert for NonMarkovianPushExpert {
         self.planner.action_toward(pusher, target)
     }
 
+    /// The committed decision ([`Decision::label`]; `"start"` before the first), with what
+    /// the last step did when it was not the plan's (`"push edge 2 (sticky)"`).
+    fn state_label(&self, obs_history: &[Observation]) -> Option<String> {
+        obs_history.last().and_then(MarkovianPushExpert::read)?;
+        if self.mode == Mode::Fallback {
+            return None;
+        }
+        let state = self
+            .committed
+            .map_or_else(|| "start".to_string(), |d| d.label());
+        Some(crate::expert::with_mode(
+            state,
+            &self.mode,
+            self.mode == Mode::Plan,
+        ))
+    }
+
     /// Forgets the episode and draws its latent variables from `seed`: the latent-plan
     /// offsets, and fresh streams for the sticky delays, maneuvers and pause schedule.
     fn reset(&mut self, seed: u64) {

@@ -295,21 +295,22 @@ impl TaskName {
         }
     }
 
-    /// The tools whose positions [`TaskName::end_effectors`] reads from an observation: the
-    /// pusher (Push-T), the Panda's `tcp` site, both ARX-5 tools (left first); none for
-    /// Kitchen, whose observations hold joint angles, not the tool's position.
+    /// The task's end effectors: the pusher (Push-T), the Panda's `tcp` site, Kitchen's
+    /// `end_effector` site, both ARX-5 tools (left first).
     pub fn end_effector_names(self) -> &'static [&'static str] {
         match self {
             Self::PushTM | Self::PushTD => &["pusher"],
             Self::GearInsertion | Self::FurnitureOneLeg => &["tcp"],
-            Self::Kitchen => &[],
+            Self::Kitchen => &["end_effector"],
             Self::SinglePillDispense | Self::SlipIntoBaggie => &["left_tool", "right_tool"],
         }
     }
 
     /// The world positions (m) of [`TaskName::end_effector_names`] in `obs`'s `proprio`, in
     /// that order: the pusher's `(x, y)` at height 0, the Panda's `proprio[0..3]`, each
-    /// ARX-5 arm's first three of its eight values. Empty when `proprio` is too short.
+    /// ARX-5 arm's first three of its eight values. Empty when `proprio` is too short, and
+    /// for Kitchen, whose `proprio` holds joint angles (its tool position needs the model's
+    /// forward kinematics: [`crate::rollout_log::EndEffectorReader`]).
     pub fn end_effectors(self, obs: &Observation) -> Vec<[f64; 3]> {
         let p = &obs.proprio;
         let at = |i: usize| p.get(i..i + 3).map(|v| [v[0], v[1], v[2]]);

@@ -10,7 +10,7 @@
 //! | entity | what |
 //! |---|---|
 //! | `<name>/camera/<camera>` | each camera image |
-//! | `<name>/ee/<tool>` | each end effector's position ([`TaskName::end_effectors`]) |
+//! | `<name>/ee/<tool>` | each end effector's position ([`EndEffectorReader`]) |
 //! | `<name>/ee_trace/<tool>` | its whole path, as one line (static) |
 //! | `<name>/action` | the action, one series per dimension |
 //! | `<name>/proprio` | the proprioception, one series per value |
@@ -87,15 +87,53 @@ pub struct EpisodeLog {
 
 impl EpisodeLog {
     /// Each end effector's positions over the episode, one list per
-    /// [`TaskName::end_effector_names`] entry, one point per observation that has it.
+    /// [`TaskName::end_effector_names`] entry, one point per observation that has it (see
+    /// [`EndEffectorReader`]).
     pub fn end_effector_paths(&self) -> Vec<Vec<[f64; 3]>> {
+        let mut reader = EndEffectorReader::new(self.task);
         let mut paths = vec![Vec::new(); self.task.end_effector_names().len()];
         for obs in &self.observations {
-            for (path, p) in paths.iter_mut().zip(self.task.end_effectors(obs)) {
+            for (path, p) in paths.iter_mut().zip(reader.read(obs)) {
                 path.push(p);
             }
         }
         paths
+    }
+}
+
+/// Reads a task's end-effector positions from its observations: from `proprio`
+/// ([`TaskName::end_effectors`]), and for Kitchen, whose observations hold joint angles, by
+/// the model's forward kinematics of the true joint positions in `privileged` (the Kitchen
+/// expert's [`olx_experts::kitchen::SceneReader`]).
+pub struct EndEffectorReader {
+    task: TaskName,
+    kitchen: Option<olx_experts::kitchen::SceneReader>,
+}
+
+impl EndEffectorReader {
+    /// A reader for `task`. Should the Kitchen model not load, Kitchen observations read as
+    /// having no end effector.
+    pub fn new(task: TaskName) -> Self {
+        let kitchen = (task == TaskName::Kitchen)
+            .then(|| {
+                olx_tasks::kitchen::load_model()
+                    .and_then(|m| olx_experts::kitchen::SceneReader::new(&m))
+                    .ok()
+            })
+            .flatten();
+        Self { task, kitchen }
+    }
+
+    /// The positions (m, world) of [`TaskName::end_effector_names`] in `obs`, in that order;
+    /// empty for an observation it cannot read.
+    pub fn read(&mut self, obs: &Observation) -> Vec<[f64; 3]> {
+        match &mut self.kitchen {
+            Some(reader) => reader.read(obs).map_or_else(
+                |_| Vec::new(),
+                |scene| vec![[scene.ee_pos.x, scene.ee_pos.y, scene.ee_pos.z]],
+            ),
+            None => self.task.end_effectors(obs),
+        }
     }
 }
 
@@ -363,6 +401,7 @@ mod rrd {
     ) -> Result<(), rerun::RecordingStreamError> {
         let root = &log.name;
         let tools = log.task.end_effector_names();
+        let mut ee = super::EndEffectorReader::new(log.task);
         for (tool, path) in tools.iter().zip(log.end_effector_paths()) {
             let strip: Vec<[f32; 3]> = path.iter().map(|p| p.map(|v| v as f32)).collect();
             rec.log_static(
@@ -380,7 +419,7 @@ mod rrd {
                     &rerun::Image::from_rgb24(img.rgb.clone(), [img.width, img.height]),
                 )?;
             }
-            for (tool, p) in tools.iter().zip(log.task.end_effectors(obs)) {
+            for (tool, p) in tools.iter().zip(ee.read(obs)) {
                 rec.log(
                     format!("{root}/ee/{tool}"),
                     &rerun::Points3D::new([p.map(|v| v as f32)]),
@@ -458,6 +497,26 @@ mod tests {
         let (a, b) = (paths[0][0], *paths[0].last().unwrap());
         assert!(a[2] == 0.0 && b[2] == 0.0);
         assert!((a[0] - b[0]).hypot(a[1] - b[1]) > 0.01, "{a:?} -> {b:?}");
+    }
+
+    #[test]
+    fn kitchen_end_effector_comes_from_the_joints_and_moves_with_the_arm() {
+        let task = TaskName::Kitchen;
+        let mut expert = ExpertName::Markovian.make(task);
+        let settings = LogSettings {
+            seeds: vec![0],
+            images: None,
+            max_steps: Some(15),
+        };
+        let log = &log_expert_episodes(task, &mut expert, "m", &settings).unwrap()[0];
+        let paths = log.end_effector_paths();
+        assert_eq!(paths.len(), 1);
+        assert_eq!(paths[0].len(), log.observations.len());
+        let (a, b) = (paths[0][0], *paths[0].last().unwrap());
+        // The tool starts above the counter, in front of the robot's base.
+        assert!(a[2] > 1.6 && a[2] < 2.6, "{a:?}");
+        let moved = ((a[0] - b[0]).powi(2) + (a[1] - b[1]).powi(2) + (a[2] - b[2]).powi(2)).sqrt();
+        assert!(moved > 0.05, "{a:?} -> {b:?}");
     }
 
     #[test]

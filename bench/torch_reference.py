@@ -238,10 +238,10 @@ def ddim_alphas():
 
 
 def ddim_sample(net, batch, horizon, da, cond, acp):
-    x = torch.randn(batch, horizon, da)
+    x = torch.randn(batch, horizon, da, device=cond.device)
     steps = list(range(90, -1, -10))
     for i, t in enumerate(steps):
-        tt = torch.full((batch,), t, dtype=torch.long)
+        tt = torch.full((batch,), t, dtype=torch.long, device=cond.device)
         eps = net(x, tt, cond)
         a_t = acp[t]
         a_prev = acp[steps[i + 1]] if i + 1 < len(steps) else 1.0
@@ -251,40 +251,48 @@ def ddim_sample(net, batch, horizon, da, cond, acp):
     return x
 
 
-def bench_one(name, dims, da, cond_dim, horizon, rounds, train_batch):
+def bench_one(name, dims, da, cond_dim, horizon, rounds, train_batch, device="cpu", bf16=False):
     torch.manual_seed(0)
-    net = Unet(da, dims, 5, 8, 128 if dims[0] >= 256 else 64, "film", cond_dim)
+    dev = torch.device(device)
+    net = Unet(da, dims, 5, 8, 128 if dims[0] >= 256 else 64, "film", cond_dim).to(dev)
+    # The paper trains with bf16 autocast; off, everything runs in f32 as candle does.
+    autocast = lambda: torch.autocast(device_type=dev.type, dtype=torch.bfloat16, enabled=bf16)
     opt = torch.optim.AdamW(net.parameters(), lr=1e-4, betas=(0.95, 0.999), weight_decay=1e-6)
     acp = ddim_alphas()
     res = {}
 
     def train_step():
-        x0 = torch.randn(train_batch, horizon, da)
-        cond = torch.randn(train_batch, cond_dim)
+        x0 = torch.randn(train_batch, horizon, da, device=dev)
+        cond = torch.randn(train_batch, cond_dim, device=dev)
         noise = torch.randn_like(x0)
         t = torch.randint(0, 100, (train_batch,))
-        a = torch.tensor([acp[i] for i in t])[:, None, None]
+        a = torch.tensor([acp[i] for i in t], device=dev)[:, None, None]
         noisy = a.sqrt() * x0 + (1 - a).sqrt() * noise
-        loss = F.mse_loss(net(noisy, t, cond), noise)
+        with autocast():
+            loss = F.mse_loss(net(noisy, t.to(dev), cond).float(), noise)
         opt.zero_grad()
         loss.backward()
         opt.step()
 
+    sync = torch.cuda.synchronize if dev.type == "cuda" else (lambda: None)
+
     def timed(fn, n):
         fn()  # warm-up
+        sync()
         ts = []
         for _ in range(n):
             t0 = time.perf_counter()
             fn()
+            sync()
             ts.append(time.perf_counter() - t0)
         return sorted(ts)[len(ts) // 2]
 
     net.train()
     res["train"] = timed(train_step, rounds)
     net.eval()
-    with torch.no_grad():
+    with torch.no_grad(), autocast():
         for b in (1, 50):
-            cond = torch.randn(b, cond_dim)
+            cond = torch.randn(b, cond_dim, device=dev)
             res[f"ddim{b}"] = timed(lambda: ddim_sample(net, b, horizon, da, cond, acp), rounds)
     print(
         f"{name}: params {n_params(net)}  train step (batch {train_batch}) {res['train']*1e3:.1f} ms  "
@@ -299,12 +307,15 @@ def main():
     p.add_argument("--threads", type=int, default=2)
     p.add_argument("--rounds", type=int, default=3)
     p.add_argument("--quick", action="store_true", help="laptop U-Net only")
+    p.add_argument("--device", default="cpu", help='"cpu" or "cuda:<N>"')
+    p.add_argument("--bf16", action="store_true", help="bf16 autocast, as the paper trains")
     a = p.parse_args()
     torch.set_num_threads(a.threads)
-    print(f"torch {torch.__version__}, {torch.get_num_threads()} threads")
-    bench_one("laptop [64,128,256]", [64, 128, 256], 2, 20, 16, a.rounds, 64)
+    print(f"torch {torch.__version__}, {torch.get_num_threads()} threads, {a.device}, "
+          f"{'bf16 autocast' if a.bf16 else 'f32'}")
+    bench_one("laptop [64,128,256]", [64, 128, 256], 2, 20, 16, a.rounds, 64, a.device, a.bf16)
     if not a.quick:
-        bench_one("paper [256,512,1024]", [256, 512, 1024], 10, 132, 16, a.rounds, 64)
+        bench_one("paper [256,512,1024]", [256, 512, 1024], 10, 132, 16, a.rounds, 64, a.device, a.bf16)
 
 
 if __name__ == "__main__":

@@ -367,6 +367,9 @@ pub struct EvalArgs {
     /// --t-exec, into `<out>/videos/`.
     #[arg(long, value_delimiter = ',')]
     pub gif_seeds: Vec<u64>,
+    /// Where the policy runs: "cpu" or "cuda:<N>" (needs olx built with `--features cuda`).
+    #[arg(long, default_value = "cpu")]
+    pub device: String,
     /// Also log the best checkpoint's episodes of the --gif-seeds (100000 if none) at every
     /// --t-exec to rerun, as `<out>/rollouts.rrd`: camera images, end-effector traces,
     /// actions and the Markovian expert's state (needs the `rerun` feature).
@@ -617,6 +620,7 @@ pub fn run(cli: Cli) -> Result<(), Box<dyn std::error::Error>> {
                     episodes: a.episodes,
                     n_envs: a.n_envs,
                     title: a.name.clone(),
+                    device: a.device.clone(),
                     policies: vec![PolicyEntry {
                         name: a.name,
                         checkpoints: vec![a.checkpoint.to_string_lossy().into_owned()],

@@ -127,7 +127,22 @@ pub fn load_policy(
     task: TaskName,
     checkpoint: &Path,
 ) -> Result<DiffusionAdapter<NetConfig>, EvalError> {
-    let policy = Policy::<NetConfig>::load(checkpoint).map_err(EvalError::policy)?;
+    load_policy_on(task, checkpoint, "cpu")
+}
+
+/// [`load_policy`] on `device` (`"cpu"` or `"cuda:<N>"`,
+/// [`olx_policy::device::parse_device`]). Errors also with [`EvalError::Setup`] for a device
+/// this build cannot open (a CUDA device without the `cuda` feature).
+pub fn load_policy_on(
+    task: TaskName,
+    checkpoint: &Path,
+    device: &str,
+) -> Result<DiffusionAdapter<NetConfig>, EvalError> {
+    let device = olx_policy::device::parse_device(device).map_err(|e| EvalError::Setup {
+        what: "the policy's device".to_string(),
+        source: Box::new(e),
+    })?;
+    let policy = Policy::<NetConfig>::load_on(checkpoint, &device).map_err(EvalError::policy)?;
     let inputs = match &policy.meta().inputs {
         Some(keys) => task
             .policy_inputs_of(&keys.low_dim)
@@ -152,11 +167,12 @@ pub fn run_sweep(cfg: &SweepJobConfig) -> Result<SweepSummary, SweepJobError> {
     }
     let task = cfg.task;
     let cache = sc.feature_cache;
+    let device = sc.device.clone();
     Ok(sweep(
         &sc,
         &cfg.out,
         |_| task.make_env(),
-        |_, ckpt| load_policy(task, Path::new(ckpt)).map(|p| p.feature_cache(cache)),
+        |_, ckpt| load_policy_on(task, Path::new(ckpt), &device).map(|p| p.feature_cache(cache)),
     )?)
 }
 

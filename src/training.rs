@@ -20,7 +20,6 @@
 //! ```
 
 use crate::catalog::{TaskName, UnknownKey};
-use candle_core::Device;
 use indicatif::{MultiProgress, ProgressBar, ProgressDrawTarget, ProgressStyle};
 use olx_core::dataset::{EpisodeStore, SamplerConfig, SplitConfig};
 use olx_policy::checkpoint::LATEST;
@@ -103,6 +102,9 @@ pub struct TrainJobConfig {
     pub net: NetSettings,
     /// The training loop (default the laptop preset, [`TrainConfig::laptop`]).
     pub train: TrainConfig,
+    /// Where to train: `"cpu"` (default) or `"cuda:<N>"`, which needs olx built with the
+    /// `cuda` feature ([`olx_policy::device::parse_device`]). Checkpoints load on any device.
+    pub device: String,
 }
 
 impl Default for TrainJobConfig {
@@ -122,6 +124,7 @@ impl Default for TrainJobConfig {
             resume: false,
             net: NetSettings::default(),
             train: TrainConfig::laptop(),
+            device: "cpu".to_string(),
         }
     }
 }
@@ -179,6 +182,9 @@ pub enum TrainJobError {
     /// The policy could not be built or trained.
     #[error(transparent)]
     Policy(#[from] olx_policy::error::PolicyError),
+    /// `device` names no device this build can open.
+    #[error("train config: `device`: {0}")]
+    Device(#[from] olx_policy::device::DeviceError),
 }
 
 impl TrainJobConfig {
@@ -376,6 +382,8 @@ fn train(
     bar: Option<indicatif::ProgressBar>,
 ) -> Result<TrainJobReport, TrainJobError> {
     let started = Instant::now();
+    // Before anything is read: a device this build cannot open fails at once.
+    let device = olx_policy::device::parse_device(&cfg.device)?;
     let job = Prepared::new(cfg)?;
     let resume_from = if cfg.resume {
         job.resumable(cfg)?
@@ -390,11 +398,9 @@ fn train(
     } = job;
     let windows = train.len();
     let mut trainer = match (&resume_from, &cfg.init_from) {
-        (Some(latest), _) => Trainer::<NetConfig>::resume(latest, &train, &cfg.out, Device::Cpu)?,
-        (None, Some(ckpt)) => {
-            Trainer::<NetConfig>::warm_start(ckpt, tc, &train, &cfg.out, Device::Cpu)?
-        }
-        (None, None) => Trainer::new(net, tc, &train, &cfg.out, Device::Cpu)?,
+        (Some(latest), _) => Trainer::<NetConfig>::resume(latest, &train, &cfg.out, device)?,
+        (None, Some(ckpt)) => Trainer::<NetConfig>::warm_start(ckpt, tc, &train, &cfg.out, device)?,
+        (None, None) => Trainer::new(net, tc, &train, &cfg.out, device)?,
     };
     if let Some(bar) = bar {
         trainer.set_progress_bar(bar);
@@ -507,4 +513,33 @@ pub fn ranked_checkpoints(root: &Path) -> Result<Vec<PathBuf>, olx_policy::error
     let mut top = meta.top_k;
     top.sort_by(|a, b| a.val_ddim_mse.total_cmp(&b.val_ddim_mse));
     Ok(top.into_iter().map(|e| root.join(e.dir_name)).collect())
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn a_device_this_build_cannot_open_fails_before_the_dataset_is_read() {
+        let dir = tempfile::tempdir().unwrap();
+        let cfg = TrainJobConfig {
+            dataset: dir.path().join("missing.zarr"),
+            out: dir.path().join("run"),
+            device: "tpu:0".to_string(),
+            ..TrainJobConfig::default()
+        };
+        let e = train_policy(&cfg).unwrap_err();
+        assert!(matches!(e, TrainJobError::Device(_)), "{e}");
+        assert!(e.to_string().contains("`device`"), "{e}");
+        assert!(!cfg.out.exists());
+        #[cfg(not(feature = "cuda"))]
+        {
+            let cuda = TrainJobConfig {
+                device: "cuda:0".to_string(),
+                ..cfg
+            };
+            let e = train_policy(&cuda).unwrap_err();
+            assert!(e.to_string().contains("--features cuda"), "{e}");
+        }
+    }
 }

@@ -12,6 +12,10 @@
 //! cargo run --release -p olx-policy --example bench_policy -- [--quick] [--rounds 3] [--torch PYTHON_WITH_TORCH]
 //! ```
 //!
+//! On a GPU: `--device cuda:0` (olx-policy built with `--features cuda`) runs both sides
+//! there, candle in f32; `--torch-bf16` runs PyTorch under bf16 autocast as the paper trains
+//! (candle has no autocast). Every timing waits for the device to finish.
+//!
 //! `--infer` instead times the inference API on the laptop net (FiLM `[64, 128, 256]`, low-dim,
 //! `T_o = 2`, horizon 16, from a checkpoint trained for one epoch on a toy task) at batch 1 and
 //! 50: `Policy::act_subset` against the bare DDIM-10 pass on a prebuilt conditioning (its floor;
@@ -60,12 +64,16 @@ fn median(mut v: Vec<f64>) -> f64 {
     v[v.len() / 2]
 }
 
-fn timed(rounds: usize, mut f: impl FnMut() -> Result<()>) -> Result<f64> {
+/// Median milliseconds of `rounds` calls of `f` after one warm-up, each waited for on `dev`
+/// (a GPU runs asynchronously).
+fn timed(dev: &Device, rounds: usize, mut f: impl FnMut() -> Result<()>) -> Result<f64> {
     f()?;
+    dev.synchronize()?;
     let mut ts = Vec::with_capacity(rounds);
     for _ in 0..rounds {
         let t0 = Instant::now();
         f()?;
+        dev.synchronize()?;
         ts.push(t0.elapsed().as_secs_f64() * 1e3);
     }
     Ok(median(ts))
@@ -94,8 +102,8 @@ fn ddim(
     Ok(x)
 }
 
-fn bench(case: &Case, rounds: usize) -> Result<[f64; 3]> {
-    let dev = Device::Cpu;
+fn bench(case: &Case, rounds: usize, dev: &Device) -> Result<[f64; 3]> {
+    let dev = dev.clone();
     let cfg = UnetConfig {
         input_dim: case.action_dim,
         down_dims: case.dims.clone(),
@@ -120,7 +128,7 @@ fn bench(case: &Case, rounds: usize) -> Result<[f64; 3]> {
     let acp = alphas_cumprod();
     let rng = SharedRng::new(0);
     let da = case.action_dim;
-    let train = timed(rounds, || {
+    let train = timed(&dev, rounds, || {
         let x0 = Tensor::randn(0f32, 1.0, (TRAIN_BATCH, HORIZON, da), &dev)?;
         let cond = Tensor::randn(0f32, 1.0, (TRAIN_BATCH, case.cond_dim), &dev)?;
         let noise = Tensor::randn(0f32, 1.0, (TRAIN_BATCH, HORIZON, da), &dev)?;
@@ -143,7 +151,9 @@ fn bench(case: &Case, rounds: usize) -> Result<[f64; 3]> {
     let mut out = [train, 0.0, 0.0];
     for (slot, b) in [(1, 1usize), (2, 50)] {
         let cond = Tensor::randn(0f32, 1.0, (b, case.cond_dim), &dev)?;
-        out[slot] = timed(rounds, || ddim(&net, &cond, da, &acp, &rng).map(|_| ()))?;
+        out[slot] = timed(&dev, rounds, || {
+            ddim(&net, &cond, da, &acp, &rng).map(|_| ())
+        })?;
     }
     let n: usize = map.all_vars().iter().map(|v| v.elem_count()).sum();
     println!(
@@ -153,7 +163,13 @@ fn bench(case: &Case, rounds: usize) -> Result<[f64; 3]> {
     Ok(out)
 }
 
-fn torch_results(python: &str, rounds: usize, quick: bool) -> Option<Vec<(String, [f64; 3])>> {
+fn torch_results(
+    python: &str,
+    rounds: usize,
+    quick: bool,
+    device: &str,
+    bf16: bool,
+) -> Option<Vec<(String, [f64; 3])>> {
     // Built from the root package or from olx-policy (whose manifest sits one level down).
     let root = std::path::Path::new(env!("CARGO_MANIFEST_DIR"));
     let script = [
@@ -171,6 +187,10 @@ fn torch_results(python: &str, rounds: usize, quick: bool) -> Option<Vec<(String
         .arg(rounds.to_string());
     if quick {
         cmd.arg("--quick");
+    }
+    cmd.arg("--device").arg(device);
+    if bf16 {
+        cmd.arg("--bf16");
     }
     let out = match cmd.output() {
         Ok(o) if o.status.success() => o,
@@ -314,8 +334,12 @@ fn main() -> Result<()> {
         .and_then(|r| r.parse().ok())
         .unwrap_or(3usize)
         .max(1);
+    let device_name = arg("--device").unwrap_or_else(|| "cpu".to_string());
+    let dev = olx_policy::device::parse_device(&device_name)
+        .map_err(|e| candle_core::Error::Msg(e.to_string()))?;
+    let bf16 = args.iter().any(|a| a == "--torch-bf16");
     println!(
-        "candle {} threads (mimalloc)",
+        "candle {} threads (mimalloc), {device_name}, f32",
         candle_core::utils::get_num_threads()
     );
     let mut cases = vec![Case {
@@ -336,10 +360,10 @@ fn main() -> Result<()> {
     }
     let mut ours = Vec::new();
     for c in &cases {
-        ours.push(bench(c, rounds)?);
+        ours.push(bench(c, rounds, &dev)?);
     }
     if let Some(py) = arg("--torch") {
-        if let Some(theirs) = torch_results(&py, rounds, quick) {
+        if let Some(theirs) = torch_results(&py, rounds, quick, &device_name, bf16) {
             println!("\n| network | measure | PyTorch ms | candle ms | candle / PyTorch |\n|---|---|---|---|---|");
             for (c, o) in cases.iter().zip(&ours) {
                 let key = c.name.split_whitespace().next().unwrap_or("");

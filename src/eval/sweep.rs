@@ -62,6 +62,9 @@ pub struct SweepConfig {
     /// same seeds and its policy from `policy_seed`. (A program running several workers should
     /// call [`crate::cli::init_threads`] first.)
     pub workers: Option<usize>,
+    /// Where the policies run: `"cpu"` (default) or `"cuda:<N>"` (the `cuda` feature;
+    /// `olx_policy::device::parse_device`).
+    pub device: String,
     /// Title of the plot; default `"success horizon"`.
     pub title: String,
     /// Print the table to stdout at the end; default `true`.
@@ -85,6 +88,7 @@ impl Default for SweepConfig {
             feature_cache: true,
             threads: None,
             workers: None,
+            device: "cpu".to_string(),
             title: "success horizon".to_string(),
             print_table: true,
             policies: Vec::new(),

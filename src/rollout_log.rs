@@ -401,8 +401,8 @@ mod rrd {
     ) -> Result<(), rerun::RecordingStreamError> {
         let root = &log.name;
         let tools = log.task.end_effector_names();
-        let mut ee = super::EndEffectorReader::new(log.task);
-        for (tool, path) in tools.iter().zip(log.end_effector_paths()) {
+        let paths = log.end_effector_paths();
+        for (tool, path) in tools.iter().zip(&paths) {
             let strip: Vec<[f32; 3]> = path.iter().map(|p| p.map(|v| v as f32)).collect();
             rec.log_static(
                 format!("{root}/ee_trace/{tool}"),
@@ -419,7 +419,8 @@ mod rrd {
                     &rerun::Image::from_rgb24(img.rgb.clone(), [img.width, img.height]),
                 )?;
             }
-            for (tool, p) in tools.iter().zip(ee.read(obs)) {
+            for (tool, path) in tools.iter().zip(&paths) {
+                let Some(p) = path.get(t) else { continue };
                 rec.log(
                     format!("{root}/ee/{tool}"),
                     &rerun::Points3D::new([p.map(|v| v as f32)]),

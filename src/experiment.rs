@@ -52,7 +52,7 @@ use crate::report::{
     read_episodes_csv, success_horizon, write_atomic, write_episodes_csv,
     write_success_horizon_csv, EpisodeRecord, HorizonPoint,
 };
-use crate::training::{train_policies, TrainJobConfig, TrainJobError, TrainJobReport};
+use crate::training::{train_policies_each, TrainJobConfig, TrainJobError, TrainJobReport};
 use olx_experts::noise::ExecutionNoise;
 use serde::{Deserialize, Serialize};
 use std::collections::BTreeMap;
@@ -213,6 +213,13 @@ pub struct ExperimentConfig {
     pub sweep: SweepConfig,
     /// The paper's curve shapes, for `RESULTS.md` (default none).
     pub expect: Vec<Expectation>,
+    /// Output folders of other experiments whose finished runs stand in for this one's arms
+    /// (default none). An arm without a finished run of its own takes `<folder>/runs/<arm>`
+    /// when that run finished and its last checkpoint has this arm's network, training
+    /// settings, inputs and demo content (the check a resumed run makes); its points are
+    /// still swept into this experiment's folder. E.g. `double_encoder`'s double-encoder arm
+    /// is `context_length`'s arm of the same `T_o`.
+    pub reuse_runs_from: Vec<PathBuf>,
 }
 
 impl Default for ExperimentConfig {
@@ -231,6 +238,7 @@ impl Default for ExperimentConfig {
             max_checkpoints: 1,
             sweep: q.sweep,
             expect: Vec::new(),
+            reuse_runs_from: Vec::new(),
         }
     }
 }
@@ -467,6 +475,10 @@ pub struct ExperimentReport {
     pub demos: Vec<DemosReport>,
     /// Arms trained in this run (finished ones are reused).
     pub trained: Vec<String>,
+    /// Arms whose finished run came from another experiment's folder
+    /// ([`ExperimentConfig::reuse_runs_from`]), with that run's folder.
+    #[serde(default)]
+    pub reused_runs: BTreeMap<String, PathBuf>,
     /// Sweep points run in this run, as `<arm>/texec<T>` (finished ones are reused).
     pub swept: Vec<String>,
     /// Files written.
@@ -598,6 +610,37 @@ fn same_sweep(done: &SweepConfig, want: &SweepConfig) -> bool {
         && done.feature_cache == want.feature_cache
 }
 
+/// The first finished run of arm `id` among `cfg.reuse_runs_from` that `tc` would continue
+/// (the same network, training settings, inputs and demo content), with its report.
+fn finished_elsewhere(
+    cfg: &ExperimentConfig,
+    id: &str,
+    tc: &TrainJobConfig,
+) -> Result<Option<(PathBuf, TrainJobReport)>, ExperimentError> {
+    for folder in &cfg.reuse_runs_from {
+        let run = folder.join("runs").join(id);
+        let Some(report) = std::fs::read(run.join("train.json"))
+            .ok()
+            .and_then(|text| serde_json::from_slice::<TrainJobReport>(&text).ok())
+        else {
+            continue;
+        };
+        let there = TrainJobConfig {
+            out: run.clone(),
+            ..tc.clone()
+        };
+        let same =
+            crate::training::resumable_run(&there).map_err(|source| ExperimentError::Train {
+                arm: id.to_string(),
+                source: Box::new(source),
+            })?;
+        if same.is_some() {
+            return Ok(Some((run, report)));
+        }
+    }
+    Ok(None)
+}
+
 /// Runs `f` on every item, `jobs` items at a time on threads of their own, and returns the
 /// results in the items' order, or the first error (the other threads stop taking items).
 fn run_concurrently<T: Sync, R: Send>(
@@ -713,6 +756,7 @@ pub fn run_experiment(cfg: &ExperimentConfig) -> Result<ExperimentReport, Experi
     let mut reports: BTreeMap<String, TrainJobReport> = BTreeMap::new();
     // Content hashes of the stores, computed when a finished run asks.
     let mut hashes: BTreeMap<String, String> = BTreeMap::new();
+    let mut reused_runs = BTreeMap::new();
     for a in &arms {
         let id = a.id();
         let run = cfg.out.join("runs").join(&id);
@@ -771,6 +815,16 @@ pub fn run_experiment(cfg: &ExperimentConfig) -> Result<ExperimentReport, Experi
             ..cfg.train.clone()
         };
         tc.obs_keys = Some(tc.obs_keys_for(a.expert));
+        if let Some((from, r)) = finished_elsewhere(cfg, &id, &tc)? {
+            eprintln!(
+                "[{}] {id}: reusing the finished run {} (same settings and demos)",
+                cfg.name,
+                from.display()
+            );
+            reused_runs.insert(id.clone(), from);
+            reports.insert(id, r);
+            continue;
+        }
         // An interrupted run of these settings continues; any other old run of the arm, and
         // its sweep points, go.
         let resumable = !fresh.contains(&a.store_name())
@@ -799,7 +853,16 @@ pub fn run_experiment(cfg: &ExperimentConfig) -> Result<ExperimentReport, Experi
     let trained: Vec<String> = jobs.iter().map(|(id, _)| id.clone()).collect();
     if !jobs.is_empty() {
         let t = Instant::now();
-        for ((id, tc), r) in jobs.iter().zip(train_policies(&jobs, cfg.train_jobs)) {
+        // Each finished run is recorded at once, so a rerun after an interruption keeps it.
+        let record = |i: usize, r: &Result<TrainJobReport, TrainJobError>| {
+            if let Ok(r) = r {
+                if let Err(e) = write_json(&jobs[i].1.out.join("train.json"), r) {
+                    eprintln!("[{}] {}: {e}", cfg.name, jobs[i].0);
+                }
+            }
+        };
+        let trained = train_policies_each(&jobs, cfg.train_jobs, &record);
+        for ((id, tc), r) in jobs.iter().zip(trained) {
             let r = r.map_err(|source| ExperimentError::Train {
                 arm: id.clone(),
                 source: Box::new(source),
@@ -878,6 +941,7 @@ pub fn run_experiment(cfg: &ExperimentConfig) -> Result<ExperimentReport, Experi
         arms: results,
         demos,
         trained,
+        reused_runs,
         swept,
         files,
         total_s: started.elapsed().as_secs_f64(),

@@ -435,13 +435,32 @@ pub fn train_policies(
     jobs: &[(String, TrainJobConfig)],
     at_once: Option<usize>,
 ) -> Vec<Result<TrainJobReport, TrainJobError>> {
+    train_policies_each(jobs, at_once, &|_, _| {})
+}
+
+/// [`train_policies`], calling `on_done(i, &result)` as soon as job `i` ends (on the thread
+/// that trained it), so that a caller can record each finished run before the slowest one
+/// ends: an interruption then loses only the runs still training.
+pub fn train_policies_each(
+    jobs: &[(String, TrainJobConfig)],
+    at_once: Option<usize>,
+    on_done: &(dyn Fn(usize, &Result<TrainJobReport, TrainJobError>) + Sync),
+) -> Vec<Result<TrainJobReport, TrainJobError>> {
     if jobs.is_empty() {
         return Vec::new();
     }
     let cores = std::thread::available_parallelism().map_or(1, |n| n.get());
     let at_once = at_once.unwrap_or(cores).clamp(1, jobs.len());
     if at_once == 1 {
-        return jobs.iter().map(|(_, tc)| train_policy(tc)).collect();
+        return jobs
+            .iter()
+            .enumerate()
+            .map(|(i, (_, tc))| {
+                let r = train_policy(tc);
+                on_done(i, &r);
+                r
+            })
+            .collect();
     }
     let threads = (cores / at_once).max(1);
     let multi = MultiProgress::with_draw_target(if std::io::stderr().is_terminal() {
@@ -484,6 +503,7 @@ pub fn train_policies(
                                 Ok(pool) => pool.install(|| train(tc, bar)),
                                 Err(_) => train(tc, bar),
                             };
+                            on_done(i, &r);
                             out.push((i, r));
                         }
                     })
@@ -540,6 +560,34 @@ mod tests {
             };
             let e = train_policy(&cuda).unwrap_err();
             assert!(e.to_string().contains("--features cuda"), "{e}");
+        }
+    }
+
+    #[test]
+    fn every_job_is_reported_as_it_ends_one_at_a_time_or_several() {
+        let dir = tempfile::tempdir().unwrap();
+        // Jobs that fail at once (an unknown device): each still ends, and is reported once.
+        let jobs: Vec<(String, TrainJobConfig)> = (0..3)
+            .map(|i| {
+                let cfg = TrainJobConfig {
+                    dataset: dir.path().join("missing.zarr"),
+                    out: dir.path().join(format!("run{i}")),
+                    device: "tpu:0".to_string(),
+                    ..TrainJobConfig::default()
+                };
+                (format!("job{i}"), cfg)
+            })
+            .collect();
+        for at_once in [1, 2] {
+            let seen = std::sync::Mutex::new(Vec::new());
+            let results = train_policies_each(&jobs, Some(at_once), &|i, r| {
+                assert!(r.is_err());
+                seen.lock().unwrap().push(i);
+            });
+            assert_eq!(results.len(), 3);
+            let mut seen = seen.into_inner().unwrap();
+            seen.sort_unstable();
+            assert_eq!(seen, vec![0, 1, 2], "at_once = {at_once}");
         }
     }
 }

@@ -203,3 +203,40 @@ fn each_noise_setting_gets_its_own_store_executed_with_its_noise() {
         .join("runs/pusht-m_markovian_d2_to1_n1_a0_s0/train.json")
         .is_file());
 }
+
+#[test]
+fn another_experiments_finished_run_of_the_same_arm_is_reused_and_only_then() {
+    let dir = tempfile::tempdir().unwrap();
+    let mut first = toy(&dir.path().join("first"));
+    first.grid.demos = vec![2];
+    let done = run_experiment(&first).unwrap();
+    assert_eq!(done.trained.len(), 1);
+
+    // Same arm, same settings and demos: the run is taken, the points are swept here.
+    let second = ExperimentConfig {
+        out: dir.path().join("second"),
+        reuse_runs_from: vec![first.out.clone()],
+        ..first.clone()
+    };
+    let r = run_experiment(&second).unwrap();
+    assert!(r.trained.is_empty(), "{r:?}");
+    let arm = "pusht-m_markovian_d2_to2_s0";
+    assert_eq!(
+        r.reused_runs.get(arm),
+        Some(&first.out.join("runs").join(arm))
+    );
+    assert_eq!(r.swept.len(), 2);
+    assert!(second.out.join("points").join(arm).is_dir());
+    assert!(!second.out.join("runs").join(arm).exists());
+    assert_eq!(r.arms, done.arms);
+
+    // Other training settings: the run there does not stand in, the arm trains here.
+    let mut third = ExperimentConfig {
+        out: dir.path().join("third"),
+        ..second.clone()
+    };
+    third.train.train.seed += 1;
+    let r = run_experiment(&third).unwrap();
+    assert_eq!(r.trained, [arm]);
+    assert!(r.reused_runs.is_empty());
+}

@@ -2,7 +2,7 @@
 //! plans, with the env's default observation noise.
 //!
 //! ```text
-//! cargo run --release -p olx-experts --example kitchen_expert -- [WHAT] [EPISODES] [STEPS] [-v] [--non-markovian]
+//! cargo run --release -p olx-experts --example kitchen_expert -- [WHAT] [EPISODES] [STEPS] [-v] [--non-markovian] [--from=SEED]
 //! ```
 //! `WHAT` is a subtask name (`microwave`, `kettle`, `slide`, `light`, `topknob`, `bottomknob`,
 //! `hinge`), `all` (each subtask alone; the default), `chain` (the seeded 4-subtask plans) or
@@ -10,10 +10,12 @@
 //! length at that bound).
 //! Alone, an episode succeeds when the subtask is done and the arm is back home (the stage
 //! advances) within `STEPS` (default 200); chained, when the env's success test holds within
-//! `STEPS` (default 280). Episode `k` uses seed `k` (observation noise; the plan, chained).
+//! `STEPS` (default 280). Episode `k` uses seed `k` (observation noise; the plan, chained);
+//! `--from=SEED` starts the chained episodes at that seed (e.g. `chain 1 450 --from=82` replays
+//! one chain).
 //! `--non-markovian` runs the chains with the non-Markovian expert (default injections).
 //! `-v` prints each episode's phases; the environment variable `KITCHEN_TRACE` prints every
-//! step's phase and state, `KITCHEN_CONTACTS` (alone) every step's contacts. The chained run
+//! step's phase and state, `KITCHEN_CONTACTS` every step's contacts. The chained run
 //! reports how many episodes the expert's phase record flags as oscillating (re-entered a
 //! phase it had left), the episodes demo generation would discard, and the mean steps each
 //! subtask spends in each phase; with `-v` it names the first phase each episode re-entered.
@@ -61,14 +63,7 @@ fn alone(task: Subtask, episodes: u64, steps: usize, verbose: bool) {
             }
             let s = env.step(&a).unwrap();
             if std::env::var_os("KITCHEN_CONTACTS").is_some() {
-                let m = env.data().model().clone();
-                for c in env.data().contacts() {
-                    println!(
-                        "      contact {} - {}",
-                        m.name_of(c.geom1).unwrap_or("?"),
-                        m.name_of(c.geom2).unwrap_or("?")
-                    );
-                }
+                print_contacts(&env);
             }
             n += 1;
             if s.failure.is_some() {
@@ -111,7 +106,7 @@ fn alone(task: Subtask, episodes: u64, steps: usize, verbose: bool) {
     );
 }
 
-fn chain(episodes: u64, steps: usize, verbose: bool, non_markovian: bool) {
+fn chain(seeds: std::ops::Range<u64>, steps: usize, verbose: bool, non_markovian: bool) {
     let model = load_model().unwrap();
     let config = KitchenConfig {
         max_steps: steps,
@@ -130,7 +125,8 @@ fn chain(episodes: u64, steps: usize, verbose: bool, non_markovian: bool) {
     // Steps spent per (subtask, phase), over all episodes.
     let mut phase_steps: std::collections::BTreeMap<(&str, String), usize> = Default::default();
     let mut in_plans: std::collections::BTreeMap<&str, usize> = Default::default();
-    for seed in 0..episodes {
+    let episodes = seeds.end - seeds.start;
+    for seed in seeds {
         let mut history = vec![env.reset(seed).unwrap()];
         for t in env.plan().tasks() {
             *in_plans.entry(t.name()).or_default() += 1;
@@ -154,17 +150,22 @@ fn chain(episodes: u64, steps: usize, verbose: bool, non_markovian: bool) {
             *phase_steps.entry(key).or_default() += 1;
             if std::env::var_os("KITCHEN_TRACE").is_some() {
                 println!(
-                    "    {:3} {:?} {:?} ee {:.3} {:.3} {:.3} w {:.3}",
+                    "    {:3} {:?} {:?} ee {:.3} {:.3} {:.3} w {:.3} p {:.3} q {:.2?}",
                     env.steps(),
                     task,
                     phase,
                     sc.ee_pos.x,
                     sc.ee_pos.y,
                     sc.ee_pos.z,
-                    sc.width()
+                    sc.width(),
+                    task.map_or(0.0, |t| olx_experts::kitchen::fsm::progress(t, &sc.q)),
+                    &sc.q[..7]
                 );
             }
             let s = env.step(&a).unwrap();
+            if std::env::var_os("KITCHEN_CONTACTS").is_some() {
+                print_contacts(&env);
+            }
             let done = s.done;
             last = Some((s.success, s.failure.clone()));
             history.push(s.obs);
@@ -367,6 +368,18 @@ fn floor(episodes: u64, chains: u64) {
     }
 }
 
+/// Prints every contact of the env's current state, by geom names.
+fn print_contacts(env: &Kitchen) {
+    let m = env.data().model().clone();
+    for c in env.data().contacts() {
+        println!(
+            "      contact {} - {}",
+            m.name_of(c.geom1).unwrap_or("?"),
+            m.name_of(c.geom2).unwrap_or("?")
+        );
+    }
+}
+
 fn main() {
     let args: Vec<String> = std::env::args().skip(1).collect();
     let verbose = args.iter().any(|a| a == "-v");
@@ -378,8 +391,17 @@ fn main() {
         .map(|s| s.parse().expect("EPISODES"))
         .unwrap_or(20);
     let steps: Option<usize> = pos.get(2).map(|s| s.parse().expect("STEPS"));
+    let from: u64 = args
+        .iter()
+        .find_map(|a| a.strip_prefix("--from="))
+        .map_or(0, |s| s.parse().expect("--from=SEED"));
     match what {
-        "chain" => chain(episodes, steps.unwrap_or(280), verbose, non_markovian),
+        "chain" => chain(
+            from..from + episodes,
+            steps.unwrap_or(280),
+            verbose,
+            non_markovian,
+        ),
         "floor" => floor(episodes, steps.map_or(50, |s| s as u64)),
         "all" => {
             for t in Subtask::ALL {

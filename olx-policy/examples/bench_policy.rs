@@ -149,10 +149,21 @@ fn bench(case: &Case, rounds: usize, dev: &Device) -> Result<[f64; 3]> {
         opt.backward_step(&loss)
     })?;
     let mut out = [train, 0.0, 0.0];
+    // Inference runs as a loaded policy's does (`checkpoint::load_frozen_model`): on the
+    // trained weights as constants, so the convolutions keep their reordered weights.
+    let constants = map
+        .data()
+        .lock()
+        .map_err(|_| candle_core::Error::Msg("variable map lock poisoned".into()))?
+        .iter()
+        .map(|(name, var)| (name.clone(), var.as_tensor().detach()))
+        .collect();
+    let frozen =
+        ConditionalUnet1d::new(&cfg, VarBuilder::from_tensors(constants, DType::F32, &dev))?;
     for (slot, b) in [(1, 1usize), (2, 50)] {
         let cond = Tensor::randn(0f32, 1.0, (b, case.cond_dim), &dev)?;
         out[slot] = timed(&dev, rounds, || {
-            ddim(&net, &cond, da, &acp, &rng).map(|_| ())
+            ddim(&frozen, &cond, da, &acp, &rng).map(|_| ())
         })?;
     }
     let n: usize = map.all_vars().iter().map(|v| v.elem_count()).sum();

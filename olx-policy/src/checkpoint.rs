@@ -288,6 +288,45 @@ impl WeightSet {
     }
 }
 
+/// A model rebuilt from a checkpoint directory with its weights as constants, for inference
+/// (see [`load_frozen_model`]).
+pub struct FrozenModel<C: ModelConfig> {
+    /// The network, its parameters constants (no gradients, prepared weights kept).
+    pub model: C::Model,
+    /// The checkpoint metadata.
+    pub meta: CheckpointMeta<C>,
+}
+
+/// [`load_model`] for inference: the network's parameters are constants, not training
+/// variables, so layers that multiply by a reordered or assembled copy of their weight make it
+/// once and keep it (`nn::Conv1d`, `nn::Upsample1d`) instead of at every call. The outputs are
+/// those of [`load_model`]'s network. Errors: those of [`load_model`].
+pub fn load_frozen_model<C: ModelConfig>(
+    dir: &Path,
+    which: WeightSet,
+    device: &Device,
+) -> Result<FrozenModel<C>> {
+    let loaded = load_model::<C>(dir, which, device)?;
+    let constants: HashMap<String, Tensor> = {
+        let data = loaded
+            .varmap
+            .data()
+            .lock()
+            .map_err(|_| PolicyError::CorruptFile {
+                path: dir.join(MODEL_FILE),
+                message: "variable map lock poisoned".into(),
+            })?;
+        data.iter()
+            .map(|(name, var)| (name.clone(), var.as_tensor().detach()))
+            .collect()
+    };
+    let vb = candle_nn::VarBuilder::from_tensors(constants, candle_core::DType::F32, device);
+    Ok(FrozenModel {
+        model: loaded.meta.model.build(vb)?,
+        meta: loaded.meta,
+    })
+}
+
 /// Rebuilds the model stored in `dir` and loads its `which` weights. Errors: a missing file, a
 /// corrupt file, a missing tensor or a shape mismatch, each naming the file and tensor.
 pub fn load_model<C: ModelConfig>(

@@ -173,7 +173,7 @@ impl<C: ModelConfig> Policy<C> {
     /// starts at `min(8, T_p)`, the noise seed at 0, with one environment. Errors: missing or
     /// corrupt files, missing tensors, shape mismatches (typed, naming file and tensor).
     pub fn load_on(dir: impl AsRef<Path>, device: &Device) -> Result<Self> {
-        let loaded = checkpoint::load_model::<C>(dir.as_ref(), WeightSet::Ema, device)?;
+        let loaded = checkpoint::load_frozen_model::<C>(dir.as_ref(), WeightSet::Ema, device)?;
         let meta = loaded.meta;
         let schedule = NoiseSchedule::new(meta.train.scheduler.clone())?;
         let ddim = Ddim::new(schedule, meta.train.num_inference_steps)?;

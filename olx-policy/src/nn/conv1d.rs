@@ -21,6 +21,7 @@
 //! # Ok::<(), candle_core::Error>(())
 //! ```
 
+use super::prepared::Prepared;
 use candle_core::{Result, Tensor};
 use candle_nn::{Init, VarBuilder};
 
@@ -78,6 +79,8 @@ pub struct Conv1d {
     kernel_size: usize,
     stride: usize,
     padding: usize,
+    /// The weight as the product's `(k·C_in, C_out)` matrix, kept for a frozen weight.
+    matrix: Prepared<Tensor>,
 }
 
 impl Conv1d {
@@ -111,6 +114,7 @@ impl Conv1d {
             kernel_size,
             stride,
             padding,
+            matrix: Prepared::default(),
         })
     }
 
@@ -134,7 +138,9 @@ impl Conv1d {
         let cols = unfold1d(x, k, self.stride, self.padding)?;
         let t_out = cols.dim(1)?;
         // (O, C, k) -> (k, C, O) -> (k·C, O): row j·C + c matches unfold's column j·C + c.
-        let w = self.weight.permute((2, 1, 0))?.reshape((k * c, o))?;
+        let w = self.matrix.get_or_make(&[&self.weight], || {
+            self.weight.permute((2, 1, 0))?.reshape((k * c, o))
+        })?;
         let y = cols.reshape((b * t_out, k * c))?.matmul(&w)?;
         let y = match &self.bias {
             Some(bias) => super::bias::add_bias(&y, bias)?,

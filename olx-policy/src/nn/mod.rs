@@ -24,6 +24,7 @@ pub mod linear;
 pub mod mish;
 pub mod norm;
 pub mod pool;
+mod prepared;
 pub mod resample;
 pub mod rng;
 

@@ -12,6 +12,7 @@
 //! rows `(B·T, 2·C_out)` reshape to the interleaved `(B, 2T, C_out)`.
 
 use super::conv1d::{torch_uniform, unfold1d, Conv1d};
+use super::prepared::Prepared;
 use candle_core::{Result, Tensor};
 use candle_nn::VarBuilder;
 
@@ -42,6 +43,9 @@ pub struct Upsample1d {
     weight: Tensor,
     /// `(C_out)`.
     bias: Tensor,
+    /// The block matrix `(3·C_in, 2·C_out)` and the doubled bias `(2·C_out)`, kept for frozen
+    /// parameters.
+    block: Prepared<(Tensor, Tensor)>,
 }
 
 impl Upsample1d {
@@ -53,6 +57,7 @@ impl Upsample1d {
         Ok(Self {
             weight: vb.get_with_hints((channels, channels, 4), "weight", init)?,
             bias: vb.get_with_hints(channels, "bias", init)?,
+            block: Prepared::default(),
         })
     }
 
@@ -73,13 +78,15 @@ impl Upsample1d {
         if c != ci {
             candle_core::bail!("Upsample1d: input has {c} channels, the weight expects {ci}");
         }
-        let wk = |k: usize| self.weight.narrow(2, k, 1)?.squeeze(2);
-        let zero = Tensor::zeros((ci, o), self.weight.dtype(), self.weight.device())?;
-        let top = Tensor::cat(&[&wk(3)?, &zero], 1)?;
-        let mid = Tensor::cat(&[&wk(1)?, &wk(2)?], 1)?;
-        let bot = Tensor::cat(&[&zero, &wk(0)?], 1)?;
-        let w = Tensor::cat(&[&top, &mid, &bot], 0)?;
-        let bias = Tensor::cat(&[&self.bias, &self.bias], 0)?;
+        let (w, bias) = self.block.get_or_make(&[&self.weight, &self.bias], || {
+            let wk = |k: usize| self.weight.narrow(2, k, 1)?.squeeze(2);
+            let zero = Tensor::zeros((ci, o), self.weight.dtype(), self.weight.device())?;
+            let top = Tensor::cat(&[&wk(3)?, &zero], 1)?;
+            let mid = Tensor::cat(&[&wk(1)?, &wk(2)?], 1)?;
+            let bot = Tensor::cat(&[&zero, &wk(0)?], 1)?;
+            let w = Tensor::cat(&[&top, &mid, &bot], 0)?;
+            Ok((w, Tensor::cat(&[&self.bias, &self.bias], 0)?))
+        })?;
         let cols = unfold1d(x, 3, 1, 1)?.reshape((b * t, 3 * c))?;
         super::bias::add_bias(&cols.matmul(&w)?, &bias)?.reshape((b, 2 * t, o))
     }

@@ -12,6 +12,11 @@
 //! `T_o`, a column per task and `T_exec`), and resumes where it stopped when run again (see
 //! `olx::experiment`).
 
+// Training and inference allocate many short-lived tensors; mimalloc serves them faster than
+// the system allocator (as in `olx` and the quick start).
+#[global_allocator]
+static GLOBAL: mimalloc::MiMalloc = mimalloc::MiMalloc;
+
 fn main() -> Result<(), Box<dyn std::error::Error>> {
     olx::cli::init_threads();
     olx::experiment::run_preset("bimanual_table", std::env::args().skip(1))?;

@@ -9,6 +9,11 @@
 //! run writes its tables, plot and `RESULTS.md` into the preset's `out` folder, prints
 //! `RESULTS.md`, and resumes where it stopped when run again (see `olx::experiment`).
 
+// Training and inference allocate many short-lived tensors; mimalloc serves them faster than
+// the system allocator (as in `olx` and the quick start).
+#[global_allocator]
+static GLOBAL: mimalloc::MiMalloc = mimalloc::MiMalloc;
+
 fn main() -> Result<(), Box<dyn std::error::Error>> {
     olx::cli::init_threads();
     olx::experiment::run_preset("double_encoder", std::env::args().skip(1))?;

@@ -12,6 +12,11 @@
 //! its tables, plot and `RESULTS.md` into the preset's `out` folder and prints `RESULTS.md`;
 //! run it again after an interruption and it picks up where it stopped.
 
+// Training and inference allocate many short-lived tensors; mimalloc serves them faster than
+// the system allocator (as in `olx` and the quick start).
+#[global_allocator]
+static GLOBAL: mimalloc::MiMalloc = mimalloc::MiMalloc;
+
 fn main() -> Result<(), Box<dyn std::error::Error>> {
     olx::cli::init_threads();
     olx::experiment::run_preset("expert_markovianity", std::env::args().skip(1))?;

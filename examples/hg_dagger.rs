@@ -10,6 +10,11 @@
 //! each (arm, `T_exec`, round) is kept on disk, so a rerun goes on where it stopped. Prints
 //! `RESULTS.md`: per arm, each round's curve, peak and shape, and the correction counts.
 
+// Training and inference allocate many short-lived tensors; mimalloc serves them faster than
+// the system allocator (as in `olx` and the quick start).
+#[global_allocator]
+static GLOBAL: mimalloc::MiMalloc = mimalloc::MiMalloc;
+
 fn main() -> Result<(), Box<dyn std::error::Error>> {
     olx::cli::init_threads();
     let (path, sets) = olx::experiment::preset_args("hg_dagger", std::env::args().skip(1))?;

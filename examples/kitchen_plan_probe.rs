@@ -55,6 +55,11 @@ fn spread(actions: &[Vec<Vec<f64>>]) -> f64 {
     sum / n.max(1) as f64
 }
 
+// Training and inference allocate many short-lived tensors; mimalloc serves them faster than
+// the system allocator (as in `olx` and the quick start).
+#[global_allocator]
+static GLOBAL: mimalloc::MiMalloc = mimalloc::MiMalloc;
+
 fn main() -> Result<(), Box<dyn std::error::Error>> {
     olx::cli::init_threads();
     let args: Vec<String> = std::env::args().collect();

@@ -10,6 +10,11 @@
 
 use olx::ppo_expert::{train_ppo_expert, PpoJobConfig};
 
+// Training and inference allocate many short-lived tensors; mimalloc serves them faster than
+// the system allocator (as in `olx` and the quick start).
+#[global_allocator]
+static GLOBAL: mimalloc::MiMalloc = mimalloc::MiMalloc;
+
 fn main() -> Result<(), Box<dyn std::error::Error>> {
     olx::cli::init_threads();
     let args: Vec<String> = std::env::args().skip(1).collect();

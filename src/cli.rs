@@ -938,6 +938,13 @@ mod tests {
             cfg.train.warmup_steps,
             TrainJobConfig::default().train.warmup_steps
         );
+        // The paper's bf16 autocast is one key away (`olx train --set train.precision=bf16`).
+        assert_eq!(cfg.train.precision, olx_policy::config::Precision::F32);
+        let cfg: TrainJobConfig = resolve_config(None, &["train.precision=bf16".into()]).unwrap();
+        assert_eq!(cfg.train.precision, olx_policy::config::Precision::Bf16);
+        let e =
+            resolve_config::<TrainJobConfig>(None, &["train.precision=fp4".into()]).unwrap_err();
+        assert!(e.to_string().contains("fp4"), "{e}");
         let cfg: SweepJobConfig =
             resolve_config(None, &["sweep.t_exec=[1, 3]".into(), "out=res/x".into()]).unwrap();
         assert_eq!(cfg.sweep.t_exec, vec![1, 3]);

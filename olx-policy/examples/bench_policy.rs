@@ -13,8 +13,9 @@
 //! ```
 //!
 //! On a GPU: `--device cuda:0` (olx-policy built with `--features cuda`) runs both sides
-//! there, candle in f32; `--torch-bf16` runs PyTorch under bf16 autocast as the paper trains
-//! (candle has no autocast). Every timing waits for the device to finish.
+//! there. Every timing waits for the device to finish. `--bf16` runs both sides under bf16
+//! autocast as the paper trains (candle: `olx_policy::autocast`, PyTorch: `torch.autocast`), and
+//! candle also in f32 in the same run, printing its bf16 / f32 ratios.
 //!
 //! `--infer` instead times the inference API on the laptop net (FiLM `[64, 128, 256]`, low-dim,
 //! `T_o = 2`, horizon 16, from a checkpoint trained for one epoch on a toy task) at batch 1 and
@@ -24,6 +25,7 @@
 
 use candle_core::{DType, Device, Result, Tensor};
 use candle_nn::{AdamW, Optimizer, ParamsAdamW, VarBuilder, VarMap};
+use olx_policy::autocast::with_autocast;
 use olx_policy::nn::SharedRng;
 use olx_policy::unet::{ConditionalUnet1d, UnetCond, UnetConfig, UnetKind};
 use std::time::Instant;
@@ -58,6 +60,13 @@ struct Case {
     cond_dim: usize,
     dsed: usize,
 }
+
+/// The three timings `bench` returns, in order.
+const MEASURES: [&str; 3] = [
+    "train step, batch 64",
+    "DDIM-10, batch 1",
+    "DDIM-10, batch 50",
+];
 
 fn median(mut v: Vec<f64>) -> f64 {
     v.sort_by(|a, b| a.total_cmp(b));
@@ -102,7 +111,11 @@ fn ddim(
     Ok(x)
 }
 
-fn bench(case: &Case, rounds: usize, dev: &Device) -> Result<[f64; 3]> {
+fn bench(case: &Case, rounds: usize, dev: &Device, low: Option<DType>) -> Result<[f64; 3]> {
+    with_autocast(low, || bench_in(case, rounds, dev, low))
+}
+
+fn bench_in(case: &Case, rounds: usize, dev: &Device, low: Option<DType>) -> Result<[f64; 3]> {
     let dev = dev.clone();
     let cfg = UnetConfig {
         input_dim: case.action_dim,
@@ -168,8 +181,12 @@ fn bench(case: &Case, rounds: usize, dev: &Device) -> Result<[f64; 3]> {
     }
     let n: usize = map.all_vars().iter().map(|v| v.elem_count()).sum();
     println!(
-        "{}: params {n}  train step (batch {TRAIN_BATCH}) {:.1} ms  DDIM-10 batch 1 {:.1} ms  batch 50 {:.1} ms",
-        case.name, out[0], out[1], out[2]
+        "{} ({}): params {n}  train step (batch {TRAIN_BATCH}) {:.1} ms  DDIM-10 batch 1 {:.1} ms  batch 50 {:.1} ms",
+        case.name,
+        if low.is_some() { "bf16 autocast" } else { "f32" },
+        out[0],
+        out[1],
+        out[2]
     );
     Ok(out)
 }
@@ -348,10 +365,15 @@ fn main() -> Result<()> {
     let device_name = arg("--device").unwrap_or_else(|| "cpu".to_string());
     let dev = olx_policy::device::parse_device(&device_name)
         .map_err(|e| candle_core::Error::Msg(e.to_string()))?;
-    let bf16 = args.iter().any(|a| a == "--torch-bf16");
+    let bf16 = args.iter().any(|a| a == "--bf16");
     println!(
-        "candle {} threads (mimalloc), {device_name}, f32",
-        candle_core::utils::get_num_threads()
+        "candle {} threads (mimalloc), {device_name}, {}",
+        candle_core::utils::get_num_threads(),
+        if bf16 {
+            "bf16 autocast (and f32)"
+        } else {
+            "f32"
+        }
     );
     let mut cases = vec![Case {
         name: "laptop [64,128,256]",
@@ -369,9 +391,28 @@ fn main() -> Result<()> {
             dsed: 128,
         });
     }
+    let low = bf16.then_some(DType::BF16);
     let mut ours = Vec::new();
     for c in &cases {
-        ours.push(bench(c, rounds, &dev)?);
+        ours.push(bench(c, rounds, &dev, low)?);
+    }
+    if bf16 {
+        let full: Vec<[f64; 3]> = cases
+            .iter()
+            .map(|c| bench(c, rounds, &dev, None))
+            .collect::<Result<_>>()?;
+        println!("\n| network | measure | candle f32 ms | candle bf16 ms | bf16 / f32 |\n|---|---|---|---|---|");
+        for ((c, o), f) in cases.iter().zip(&ours).zip(&full) {
+            for (i, m) in MEASURES.iter().enumerate() {
+                println!(
+                    "| {} | {m} | {:.1} | {:.1} | {:.2}× |",
+                    c.name,
+                    f[i],
+                    o[i],
+                    o[i] / f[i]
+                );
+            }
+        }
     }
     if let Some(py) = arg("--torch") {
         if let Some(theirs) = torch_results(&py, rounds, quick, &device_name, bf16) {
@@ -379,14 +420,7 @@ fn main() -> Result<()> {
             for (c, o) in cases.iter().zip(&ours) {
                 let key = c.name.split_whitespace().next().unwrap_or("");
                 if let Some((_, t)) = theirs.iter().find(|(k, _)| k == key) {
-                    for (i, m) in [
-                        "train step, batch 64",
-                        "DDIM-10, batch 1",
-                        "DDIM-10, batch 50",
-                    ]
-                    .iter()
-                    .enumerate()
-                    {
+                    for (i, m) in MEASURES.iter().enumerate() {
                         println!(
                             "| {} | {m} | {:.1} | {:.1} | {:.2}× |",
                             c.name,

@@ -55,6 +55,32 @@ pub struct TrainConfig {
     pub val_batch_size: usize,
     /// Show a progress bar (only drawn when stderr is a terminal).
     pub progress: bool,
+    /// Precision of the training forward pass (default `f32`; `bf16` is the paper's autocast,
+    /// see [`crate::autocast`]). Weights, optimizer state, validation and inference stay `f32`.
+    pub precision: Precision,
+}
+
+/// Numeric precision of a network's matrix products (serialized as `"f32"` / `"bf16"`).
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Default, Serialize, Deserialize)]
+#[serde(rename_all = "lowercase")]
+pub enum Precision {
+    /// Everything in `f32` (the default; the fastest on a CPU).
+    #[default]
+    F32,
+    /// bf16 autocast: matmuls and 2-D convolutions in bf16 with `f32` weights and gradients,
+    /// as PyTorch's `torch.autocast(dtype=torch.bfloat16)`. Worth it on a GPU with bf16 tensor
+    /// cores; slower on a CPU.
+    Bf16,
+}
+
+impl Precision {
+    /// The autocast dtype (`None` for full precision), for [`crate::autocast::with_autocast`].
+    pub fn autocast(self) -> Option<candle_core::DType> {
+        match self {
+            Precision::F32 => None,
+            Precision::Bf16 => Some(candle_core::DType::BF16),
+        }
+    }
 }
 
 impl Default for TrainConfig {
@@ -85,6 +111,7 @@ impl TrainConfig {
             top_k: 5,
             val_batch_size: 64,
             progress: true,
+            precision: Precision::F32,
         }
     }
 
@@ -178,5 +205,26 @@ impl ModelConfig for crate::net::NetConfig {
 
     fn build(&self, vb: VarBuilder) -> candle_core::Result<crate::net::DiffusionNet> {
         crate::net::DiffusionNet::new(self, vb)
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn precision_reads_lowercase_and_defaults_to_f32_for_older_configs() {
+        let mut json = serde_json::to_value(TrainConfig::laptop()).unwrap();
+        assert_eq!(json["precision"], "f32");
+        json.as_object_mut().unwrap().remove("precision");
+        let old: TrainConfig = serde_json::from_value(json.clone()).unwrap();
+        assert_eq!(old.precision, Precision::F32);
+        json["precision"] = "bf16".into();
+        let bf: TrainConfig = serde_json::from_value(json.clone()).unwrap();
+        assert_eq!(bf.precision, Precision::Bf16);
+        assert_eq!(bf.precision.autocast(), Some(candle_core::DType::BF16));
+        json["precision"] = "fp8".into();
+        let err = serde_json::from_value::<TrainConfig>(json).unwrap_err();
+        assert!(err.to_string().contains("fp8"), "{err}");
     }
 }

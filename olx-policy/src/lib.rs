@@ -2,6 +2,7 @@
 //!
 //! [`noise_model`] is the contract between the networks and the diffusion machinery.
 
+pub mod autocast;
 pub mod checkpoint;
 pub mod config;
 pub mod device;

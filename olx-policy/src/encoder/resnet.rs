@@ -8,9 +8,10 @@
 //! Parameter names follow torchvision (`conv1`, `bn1`, `layer1.0.conv1`, `layer2.0.downsample.0`).
 
 use super::SpatialSoftmax;
+use crate::autocast::conv2d;
 use crate::nn::{linear, max_pool2d_padded, GroupNorm, Linear};
 use candle_core::{Result, Tensor};
-use candle_nn::{Conv2d, Conv2dConfig, Module, VarBuilder};
+use candle_nn::{Conv2d, Conv2dConfig, VarBuilder};
 
 /// Output feature width of the image encoders.
 pub const IMAGE_FEATURE_DIM: usize = 64;
@@ -57,10 +58,10 @@ impl BasicBlock {
     }
 
     fn forward(&self, x: &Tensor) -> Result<Tensor> {
-        let h = self.bn1.forward_nchw(&self.conv1.forward(x)?)?.relu()?;
-        let h = self.bn2.forward_nchw(&self.conv2.forward(&h)?)?;
+        let h = self.bn1.forward_nchw(&conv2d(&self.conv1, x)?)?.relu()?;
+        let h = self.bn2.forward_nchw(&conv2d(&self.conv2, &h)?)?;
         let s = match &self.downsample {
-            Some((c, n)) => n.forward_nchw(&c.forward(x)?)?,
+            Some((c, n)) => n.forward_nchw(&conv2d(c, x)?)?,
             None => x.clone(),
         };
         (h + s)?.relu()
@@ -106,7 +107,7 @@ impl ResNet18Encoder {
 
     /// `(N, 3, H, W)` → `(N, 64)`.
     pub fn forward(&self, x: &Tensor) -> Result<Tensor> {
-        let h = self.bn1.forward_nchw(&self.conv1.forward(x)?)?.relu()?;
+        let h = self.bn1.forward_nchw(&conv2d(&self.conv1, x)?)?.relu()?;
         let mut h = max_pool2d_padded(&h, 3, 2, 1)?;
         for b in &self.blocks {
             h = b.forward(&h)?;

@@ -8,7 +8,7 @@
 use super::{SpatialSoftmax, IMAGE_FEATURE_DIM};
 use crate::nn::{linear, GroupNorm, Linear};
 use candle_core::{Result, Tensor};
-use candle_nn::{Conv2d, Conv2dConfig, Module, VarBuilder};
+use candle_nn::{Conv2d, Conv2dConfig, VarBuilder};
 
 /// The small CNN encoder (see the module docs).
 #[derive(Debug, Clone)]
@@ -45,7 +45,7 @@ impl SmallCnnEncoder {
     pub fn forward(&self, x: &Tensor) -> Result<Tensor> {
         let mut h = x.clone();
         for (c, n) in &self.layers {
-            h = n.forward_nchw(&c.forward(&h)?)?.relu()?;
+            h = n.forward_nchw(&crate::autocast::conv2d(c, &h)?)?.relu()?;
         }
         self.proj.forward(&self.pool.forward(&h)?)
     }

@@ -6,7 +6,7 @@
 //! `[x_0, y_0, x_1, y_1, …]`. Parameters `conv.{weight,bias}`.
 
 use candle_core::{Result, Tensor, D};
-use candle_nn::{Conv2d, Conv2dConfig, Module, VarBuilder};
+use candle_nn::{Conv2d, Conv2dConfig, VarBuilder};
 
 /// Spatial softmax (see the module docs).
 #[derive(Debug, Clone)]
@@ -43,7 +43,7 @@ impl SpatialSoftmax {
     pub fn forward(&self, x: &Tensor) -> Result<Tensor> {
         let (n, _, h, w) = x.dims4()?;
         let k = self.keypoints;
-        let maps = self.conv.forward(x)?.reshape((n, k, h * w))?;
+        let maps = crate::autocast::conv2d(&self.conv, x)?.reshape((n, k, h * w))?;
         let p = candle_nn::ops::softmax(&maps, D::Minus1)?;
         let (xs, ys) = (linspace(w), linspace(h));
         let mut grid = Vec::with_capacity(h * w * 2);

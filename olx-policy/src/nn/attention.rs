@@ -130,10 +130,12 @@ impl MultiHeadAttention {
         let k = self.split_heads(&self.project(kv, 1)?)?;
         let v = self.split_heads(&self.project(kv, 2)?)?;
         let scale = 1.0 / ((c / self.n_heads) as f64).sqrt();
-        let scores = (q.matmul(&k.transpose(2, 3)?.contiguous()?)? * scale)?;
+        let scores = (crate::autocast::matmul(&q, &k.transpose(2, 3)?.contiguous()?)? * scale)?;
         let att = candle_nn::ops::softmax(&scores, D::Minus1)?;
         let att = dropout(&att, self.dropout, train, rng)?;
-        let out = att.matmul(&v)?.transpose(1, 2)?.reshape((b, t, c))?;
+        let out = crate::autocast::matmul(&att, &v)?
+            .transpose(1, 2)?
+            .reshape((b, t, c))?;
         self.out_proj.forward(&out)
     }
 }

@@ -141,7 +141,7 @@ impl Conv1d {
         let w = self.matrix.get_or_make(&[&self.weight], || {
             self.weight.permute((2, 1, 0))?.reshape((k * c, o))
         })?;
-        let y = cols.reshape((b * t_out, k * c))?.matmul(&w)?;
+        let y = crate::autocast::matmul(&cols.reshape((b * t_out, k * c))?, &w)?;
         let y = match &self.bias {
             Some(bias) => super::bias::add_bias(&y, bias)?,
             None => y,

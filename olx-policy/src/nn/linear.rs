@@ -53,7 +53,7 @@ impl Linear {
             candle_core::bail!("Linear: input width {last}, the layer expects {inp}");
         }
         let rows: usize = dims[..dims.len() - 1].iter().product();
-        let y = x.reshape((rows, inp))?.matmul(&self.weight.t()?)?;
+        let y = crate::autocast::matmul(&x.reshape((rows, inp))?, &self.weight.t()?)?;
         let y = match &self.bias {
             Some(b) => super::bias::add_bias(&y, b)?,
             None => y,

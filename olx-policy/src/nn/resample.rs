@@ -88,7 +88,7 @@ impl Upsample1d {
             Ok((w, Tensor::cat(&[&self.bias, &self.bias], 0)?))
         })?;
         let cols = unfold1d(x, 3, 1, 1)?.reshape((b * t, 3 * c))?;
-        super::bias::add_bias(&cols.matmul(&w)?, &bias)?.reshape((b, 2 * t, o))
+        super::bias::add_bias(&crate::autocast::matmul(&cols, &w)?, &bias)?.reshape((b, 2 * t, o))
     }
 }
 

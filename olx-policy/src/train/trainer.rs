@@ -26,6 +26,7 @@ use super::init::SeededVarMap;
 use super::optim::{clip_grad_norm, cosine_with_warmup, AdamW, Ema};
 use super::rng::SeededRng;
 use super::zarr_source::SourceKeys;
+use crate::autocast::with_autocast;
 use crate::checkpoint::{self, CheckpointMeta, EpochRecord, TopKEntry, WeightSet};
 use crate::config::{ModelConfig, TrainConfig};
 use crate::error::{PolicyError, Result};
@@ -533,21 +534,24 @@ impl<C: ModelConfig> Trainer<C> {
             NET_RNG_STREAM,
             self.opt.step_count(),
         ));
-        let hist = encode_window(
-            model,
-            &self.norm,
-            batch.low_dim.as_ref(),
-            &batch.images,
-            true,
-        )?;
-        let cond = model.condition(&hist, batch.extra.as_ref(), true)?;
         let x0 = self.norm.action.normalize(&batch.action)?;
         let b = x0.dim(0)?;
         let ts: Vec<usize> = (0..b).map(|_| self.rng.below(n_train_t)).collect();
         let eps = self.rng.randn(x0.dims(), &self.device)?;
         let xt = self.schedule.add_noise(&x0, &eps, &ts)?;
         let tt = NoiseSchedule::timesteps_tensor(&ts, &self.device)?;
-        let pred = model.predict_noise(&xt, &tt, &cond, true)?;
+        // The forward pass under the configured autocast; the loss and backward stay f32.
+        let pred = with_autocast(self.cfg.precision.autocast(), || -> Result<Tensor> {
+            let hist = encode_window(
+                model,
+                &self.norm,
+                batch.low_dim.as_ref(),
+                &batch.images,
+                true,
+            )?;
+            let cond = model.condition(&hist, batch.extra.as_ref(), true)?;
+            Ok(model.predict_noise(&xt, &tt, &cond, true)?)
+        })?;
         let loss = pred.sub(&eps)?.sqr()?.mean_all()?;
         let loss_v = loss.to_scalar::<f32>()? as f64;
         let mut grads = loss.backward()?;

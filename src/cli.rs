@@ -84,8 +84,11 @@ pub struct ConfigArgs {
 /// its own cores. candle's element-wise worker pool (one thread per core, spinning between
 /// calls) would compete with them for those cores, slowing two concurrent training runs by
 /// about 40%, so unless `CANDLE_NUM_THREADS` is set this sets it to 1: large element-wise
-/// operations then run on the calling thread. Matrix products still use `RAYON_NUM_THREADS`.
+/// operations then run on the calling thread. Matrix products still use `RAYON_NUM_THREADS`,
+/// which this fixes at candle's own default when it is unset, so that candle stops re-reading
+/// `/proc/cpuinfo` at every product ([`olx_policy::device::pin_cpu_matmul_threads`]).
 pub fn init_threads() {
+    olx_policy::device::pin_cpu_matmul_threads();
     if std::env::var_os("CANDLE_NUM_THREADS").is_none() {
         // Safe here: no other thread exists yet to read the environment concurrently.
         std::env::set_var("CANDLE_NUM_THREADS", "1");

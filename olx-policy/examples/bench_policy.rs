@@ -17,6 +17,10 @@
 //! autocast as the paper trains (candle: `olx_policy::autocast`, PyTorch: `torch.autocast`), and
 //! candle also in f32 in the same run, printing its bf16 / f32 ratios.
 //!
+//! candle's matmul thread count is pinned first (`olx_policy::device::pin_cpu_matmul_threads`,
+//! as the `olx` binary does); `--unpinned` leaves it to candle, which then re-reads
+//! `/proc/cpuinfo` at every product.
+//!
 //! `--infer` instead times the inference API on the laptop net (FiLM `[64, 128, 256]`, low-dim,
 //! `T_o = 2`, horizon 16, from a checkpoint trained for one epoch on a toy task) at batch 1 and
 //! 50: `Policy::act_subset` against the bare DDIM-10 pass on a prebuilt conditioning (its floor;
@@ -341,6 +345,11 @@ fn bench_inference(rounds: usize) -> std::result::Result<(), Box<dyn std::error:
 
 fn main() -> Result<()> {
     let args: Vec<String> = std::env::args().collect();
+    // As the olx binary does: candle's matmuls stop re-reading /proc/cpuinfo. `--unpinned`
+    // leaves candle as it comes, for comparison.
+    if !args.iter().any(|a| a == "--unpinned") {
+        olx_policy::device::pin_cpu_matmul_threads();
+    }
     if args.iter().any(|a| a == "--infer") {
         let rounds = args
             .iter()
@@ -367,8 +376,13 @@ fn main() -> Result<()> {
         .map_err(|e| candle_core::Error::Msg(e.to_string()))?;
     let bf16 = args.iter().any(|a| a == "--bf16");
     println!(
-        "candle {} threads (mimalloc), {device_name}, {}",
+        "candle {} threads (mimalloc, matmul threads {}), {device_name}, {}",
         candle_core::utils::get_num_threads(),
+        if std::env::var_os("RAYON_NUM_THREADS").is_some() {
+            "pinned"
+        } else {
+            "unpinned"
+        },
         if bf16 {
             "bf16 autocast (and f32)"
         } else {

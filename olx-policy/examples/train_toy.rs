@@ -15,6 +15,7 @@ use olx_policy::train::toy::history_task;
 use olx_policy::train::{InMemoryEpisodes, Trainer};
 
 fn main() -> Result<(), Box<dyn std::error::Error>> {
+    olx_policy::device::pin_cpu_matmul_threads();
     let mut args = std::env::args().skip(1);
     let out = args.next().unwrap_or_else(|| "runs/train_toy".into());
     let t_o: usize = args.next().map(|s| s.parse()).transpose()?.unwrap_or(8);

@@ -16,13 +16,13 @@
 //! use candle_core::{DType, Device, Tensor};
 //! use olx_policy::autocast::{matmul, with_autocast};
 //!
-//! let a = Tensor::new(&[[1.0f32, 1.0 / 3.0]], &Device::Cpu)?;
-//! let b = Tensor::new(&[[3.0f32], [3.0]], &Device::Cpu)?;
+//! let a = Tensor::new(&[[1.0f32, 0.1]], &Device::Cpu)?;
+//! let b = Tensor::new(&[[1.0f32], [1.0]], &Device::Cpu)?;
 //! let exact = matmul(&a, &b)?.to_vec2::<f32>()?[0][0];
 //! let low = with_autocast(Some(DType::BF16), || matmul(&a, &b))?;
 //! assert_eq!(low.dtype(), DType::F32); // the result comes back as f32
 //! let low = low.to_vec2::<f32>()?[0][0];
-//! assert!((low - exact).abs() < 0.02 && low != exact); // bf16 keeps 8 bits of mantissa
+//! assert!((low - exact).abs() < 0.01 && low != exact); // 1.1 against bf16's 1.1015625
 //! # Ok::<(), candle_core::Error>(())
 //! ```
 

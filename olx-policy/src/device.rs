@@ -62,6 +62,32 @@ pub fn parse_device(spec: &str) -> Result<Device, DeviceError> {
     })
 }
 
+/// Fixes the thread count candle's CPU matrix products ask for, once, and returns it.
+///
+/// candle 0.11.1 asks `candle_core::utils::get_num_threads` at every CPU matmul, and without
+/// `RAYON_NUM_THREADS` in the environment that call counts the physical cores by reading and
+/// parsing `/proc/cpuinfo` (`num_cpus::get_physical`): about a tenth of a Push-T sweep's time
+/// here, and more than half of a small network's batch-1 DDIM time (`BENCHMARKS.md`). This sets
+/// `RAYON_NUM_THREADS` to the count candle would have found, so products run exactly as before
+/// without the file read. rayon's global pool then has that many threads too; a
+/// `RAYON_NUM_THREADS` already set is kept.
+///
+/// Call it first thing in `main`, before any other thread exists (it writes the process
+/// environment, which other threads may be reading). The `olx` binary and the examples do, through
+/// `olx::cli::init_threads`.
+pub fn pin_cpu_matmul_threads() -> usize {
+    if let Some(n) = std::env::var("RAYON_NUM_THREADS")
+        .ok()
+        .and_then(|s| s.parse::<usize>().ok())
+        .filter(|&n| n > 0)
+    {
+        return n;
+    }
+    let n = candle_core::utils::get_num_threads();
+    std::env::set_var("RAYON_NUM_THREADS", n.to_string());
+    n
+}
+
 #[cfg(test)]
 mod tests {
     use super::*;

@@ -255,7 +255,7 @@ def bench_one(name, dims, da, cond_dim, horizon, rounds, train_batch, device="cp
     torch.manual_seed(0)
     dev = torch.device(device)
     net = Unet(da, dims, 5, 8, 128 if dims[0] >= 256 else 64, "film", cond_dim).to(dev)
-    # The paper trains with bf16 autocast; off, everything runs in f32 as candle does.
+    # The paper trains with bf16 autocast (olx: train.precision = "bf16"); off, all runs in f32.
     autocast = lambda: torch.autocast(device_type=dev.type, dtype=torch.bfloat16, enabled=bf16)
     opt = torch.optim.AdamW(net.parameters(), lr=1e-4, betas=(0.95, 0.999), weight_decay=1e-6)
     acp = ddim_alphas()

@@ -8,7 +8,9 @@
 //!   (`demos/<task>_<expert>.zarr`); an arm with fewer trains on the first of them
 //!   (`max_train_episodes`). A store made with other settings is regenerated.
 //! - **training**: `runs/<arm>/`, finished when `runs/<arm>/train.json` (the run's report,
-//!   written last) exists. An unfinished run continues from its last checkpoint when that
+//!   written last) exists and its last checkpoint was trained with the settings asked for now
+//!   (the same network, training settings and inputs: a changed `train.steps`, say, trains the
+//!   arm anew). An unfinished run continues from its last checkpoint when that
 //!   was written with the same settings (and ends as the uninterrupted run would have,
 //!   [`crate::training::TrainJobConfig::resume`]); otherwise it starts over, and so does
 //!   every run of a store made anew with other content (a store made again with the same
@@ -610,6 +612,17 @@ fn same_sweep(done: &SweepConfig, want: &SweepConfig) -> bool {
         && done.feature_cache == want.feature_cache
 }
 
+/// Whether the run in `tc.out` was trained with `tc`'s network, training settings, inputs and
+/// demo content, as its last checkpoint records them (false without one).
+fn trained_as(tc: &TrainJobConfig, id: &str) -> Result<bool, ExperimentError> {
+    crate::training::resumable_run(tc)
+        .map(|latest| latest.is_some())
+        .map_err(|source| ExperimentError::Train {
+            arm: id.to_string(),
+            source: Box::new(source),
+        })
+}
+
 /// The first finished run of arm `id` among `cfg.reuse_runs_from` that `tc` would continue
 /// (the same network, training settings, inputs and demo content), with its report.
 fn finished_elsewhere(
@@ -760,41 +773,6 @@ pub fn run_experiment(cfg: &ExperimentConfig) -> Result<ExperimentReport, Experi
     for a in &arms {
         let id = a.id();
         let run = cfg.out.join("runs").join(&id);
-        let done = run.join("train.json");
-        if let Some(mut r) = std::fs::read(&done)
-            .ok()
-            .and_then(|text| serde_json::from_slice::<TrainJobReport>(&text).ok())
-        {
-            let store = a.store_name();
-            let mut hash = || -> Result<String, ExperimentError> {
-                if let Some(h) = hashes.get(&store) {
-                    return Ok(h.clone());
-                }
-                let h = crate::training::store_hash(&store_of[&store]).map_err(|source| {
-                    ExperimentError::Train {
-                        arm: id.clone(),
-                        source: Box::new(source),
-                    }
-                })?;
-                hashes.insert(store.clone(), h.clone());
-                Ok(h)
-            };
-            // A finished run stands unless its store was made anew with other content. A
-            // report from before the hash was recorded gets it from the unchanged store.
-            let same_data = if fresh.contains(&store) {
-                r.store_hash.is_some() && r.store_hash == Some(hash()?)
-            } else {
-                if r.store_hash.is_none() {
-                    r.store_hash = Some(hash()?);
-                    write_json(&done, &r)?;
-                }
-                true
-            };
-            if same_data {
-                reports.insert(id, r);
-                continue;
-            }
-        }
         let mut net = cfg.train.net.clone();
         net.double_encoder = if a.double_encoder {
             Some(net.double_encoder.unwrap_or_default())
@@ -815,6 +793,49 @@ pub fn run_experiment(cfg: &ExperimentConfig) -> Result<ExperimentReport, Experi
             ..cfg.train.clone()
         };
         tc.obs_keys = Some(tc.obs_keys_for(a.expert));
+        let done = run.join("train.json");
+        if let Some(mut r) = std::fs::read(&done)
+            .ok()
+            .and_then(|text| serde_json::from_slice::<TrainJobReport>(&text).ok())
+        {
+            let store = a.store_name();
+            let mut hash = || -> Result<String, ExperimentError> {
+                if let Some(h) = hashes.get(&store) {
+                    return Ok(h.clone());
+                }
+                let h = crate::training::store_hash(&store_of[&store]).map_err(|source| {
+                    ExperimentError::Train {
+                        arm: id.clone(),
+                        source: Box::new(source),
+                    }
+                })?;
+                hashes.insert(store.clone(), h.clone());
+                Ok(h)
+            };
+            // A finished run stands unless its store was made anew with other content (a report
+            // from before the hash was recorded gets it from the unchanged store)…
+            let same_data = if fresh.contains(&store) {
+                r.store_hash.is_some() && r.store_hash == Some(hash()?)
+            } else {
+                if r.store_hash.is_none() {
+                    r.store_hash = Some(hash()?);
+                    write_json(&done, &r)?;
+                }
+                true
+            };
+            // …and was trained with the settings asked for now (its last checkpoint says so).
+            let same_settings = same_data && trained_as(&tc, &id)?;
+            if same_settings {
+                reports.insert(id, r);
+                continue;
+            }
+            if same_data {
+                eprintln!(
+                    "[{}] {id}: its finished run was trained with other settings; training it anew",
+                    cfg.name
+                );
+            }
+        }
         if let Some((from, r)) = finished_elsewhere(cfg, &id, &tc)? {
             eprintln!(
                 "[{}] {id}: reusing the finished run {} (same settings and demos)",
@@ -827,13 +848,7 @@ pub fn run_experiment(cfg: &ExperimentConfig) -> Result<ExperimentReport, Experi
         }
         // An interrupted run of these settings continues; any other old run of the arm, and
         // its sweep points, go.
-        let resumable = !fresh.contains(&a.store_name())
-            && crate::training::resumable_run(&tc)
-                .map_err(|source| ExperimentError::Train {
-                    arm: id.clone(),
-                    source: Box::new(source),
-                })?
-                .is_some();
+        let resumable = !fresh.contains(&a.store_name()) && trained_as(&tc, &id)?;
         let points = cfg.out.join("points").join(&id);
         let stale: &[&PathBuf] = if resumable {
             &[&points]

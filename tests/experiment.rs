@@ -128,6 +128,15 @@ fn a_grid_runs_once_and_resumes_only_what_is_missing() {
     let mut longer = cfg.clone();
     longer.sweep.max_steps = Some(6);
     assert_eq!(run_experiment(&longer).unwrap().swept.len(), 4);
+    // A finished run trained with other settings than asked for now is trained anew, with its
+    // points; back at the old settings, the same happens again.
+    let mut warmer = longer.clone();
+    warmer.train.train.warmup_steps = 2;
+    let retrained = run_experiment(&warmer).unwrap();
+    assert_eq!((retrained.trained.len(), retrained.swept.len()), (2, 4));
+    let back = run_experiment(&longer).unwrap();
+    assert_eq!((back.trained.len(), back.swept.len()), (2, 4));
+    assert!(run_experiment(&longer).unwrap().trained.is_empty());
 
     // Demos made again with the same content (as in a fresh clone) keep the finished runs and
     // their points; demos of other content make every policy of that store, and its points, new.

@@ -4,49 +4,62 @@
 //! `softplus(x) = ln(1 + eˣ)` is evaluated as `max(x, 0) + ln(1 + e^{−|x|})`, which never
 //! overflows (candle's `ops::mish` gives NaN gradients above x ≈ 89). Any shape in, same shape out.
 
+use super::elementwise::{map_cpu, Scalar};
 use candle_core::{CpuStorage, CustomOp1, Layout, Result, Shape, Tensor};
 
 /// Above this input Mish equals `x` to double precision (and `eˣ` would overflow `f32` later).
 const LINEAR_ABOVE: f64 = 20.0;
 
-fn mish_scalar(x: f64) -> f64 {
-    if x > LINEAR_ABOVE {
-        return x;
-    }
-    // tanh(ln(1 + e)) = ((1+e)² − 1)/((1+e)² + 1) = n/(n + 2) with n = e² + 2e.
-    let e = x.exp();
-    let n = e * (e + 2.0);
-    x * n / (n + 2.0)
-}
-
-fn mish_grad_scalar(x: f64) -> f64 {
-    if x > LINEAR_ABOVE {
-        return 1.0;
-    }
-    let e = x.exp();
-    let n = e * (e + 2.0);
-    let t = n / (n + 2.0);
-    let sigmoid = e / (1.0 + e);
-    t + x * (1.0 - t * t) * sigmoid
-}
-
-fn map_cpu(
-    op: &'static str,
-    s: &CpuStorage,
-    l: &Layout,
-    f: fn(f64) -> f64,
-) -> Result<(CpuStorage, Shape)> {
-    let (start, end) = l
-        .contiguous_offsets()
-        .ok_or_else(|| candle_core::Error::msg(format!("{op}: input must be contiguous")))?;
-    let out = match s {
-        CpuStorage::F32(v) => {
-            CpuStorage::F32(v[start..end].iter().map(|&x| f(x as f64) as f32).collect())
+// The same formulas in each precision (an f32 tensor is computed in f32 throughout: half the
+// cost of going through f64, and within a few ulp of the f64 result).
+macro_rules! mish_fns {
+    ($t:ty, $mish:ident, $grad:ident) => {
+        fn $mish(x: $t) -> $t {
+            if x > LINEAR_ABOVE as $t {
+                return x;
+            }
+            // tanh(ln(1 + e)) = ((1+e)² − 1)/((1+e)² + 1) = n/(n + 2) with n = e² + 2e.
+            let e = x.exp();
+            let n = e * (e + 2.0);
+            x * n / (n + 2.0)
         }
-        CpuStorage::F64(v) => CpuStorage::F64(v[start..end].iter().map(|&x| f(x)).collect()),
-        _ => candle_core::bail!("{op}: only f32 and f64 are supported"),
+
+        fn $grad(x: $t) -> $t {
+            if x > LINEAR_ABOVE as $t {
+                return 1.0;
+            }
+            let e = x.exp();
+            let n = e * (e + 2.0);
+            let t = n / (n + 2.0);
+            let sigmoid = e / (1.0 + e);
+            t + x * (1.0 - t * t) * sigmoid
+        }
     };
-    Ok((out, l.shape().clone()))
+}
+
+mish_fns!(f32, mish_f32, mish_grad_f32);
+mish_fns!(f64, mish_f64, mish_grad_f64);
+
+struct Mish;
+
+impl Scalar for Mish {
+    fn f32(x: f32) -> f32 {
+        mish_f32(x)
+    }
+    fn f64(x: f64) -> f64 {
+        mish_f64(x)
+    }
+}
+
+struct MishGrad;
+
+impl Scalar for MishGrad {
+    fn f32(x: f32) -> f32 {
+        mish_grad_f32(x)
+    }
+    fn f64(x: f64) -> f64 {
+        mish_grad_f64(x)
+    }
 }
 
 /// Mish as one CPU pass, with its derivative as the backward.
@@ -61,7 +74,7 @@ impl CustomOp1 for MishOp {
     }
 
     fn cpu_fwd(&self, s: &CpuStorage, l: &Layout) -> Result<(CpuStorage, Shape)> {
-        map_cpu("olx-mish", s, l, mish_scalar)
+        map_cpu::<Mish>("olx-mish", s, l)
     }
 
     fn bwd(&self, arg: &Tensor, _res: &Tensor, grad_res: &Tensor) -> Result<Option<Tensor>> {
@@ -76,7 +89,7 @@ impl CustomOp1 for MishGradOp {
     }
 
     fn cpu_fwd(&self, s: &CpuStorage, l: &Layout) -> Result<(CpuStorage, Shape)> {
-        map_cpu("olx-mish-grad", s, l, mish_grad_scalar)
+        map_cpu::<MishGrad>("olx-mish-grad", s, l)
     }
 }
 
@@ -136,6 +149,25 @@ mod tests {
         let x = (test_tensor(&[3, 7], 0.2)? * 4.0)?;
         check_input_grad(mish, &x, 1e-6)?;
         check_input_grad(mish_composed, &x, 1e-6)
+    }
+
+    #[test]
+    fn f32_is_computed_in_f32_within_a_few_ulp_of_f64() -> Result<()> {
+        let x = (test_tensor(&[400], 0.3)? * 30.0)?;
+        let wide: Vec<f64> = mish(&x)?.to_vec1()?;
+        let narrow: Vec<f32> = mish(&x.to_dtype(DType::F32)?)?.to_vec1()?;
+        let xs: Vec<f32> = x.to_dtype(DType::F32)?.to_vec1()?;
+        for ((w, n), x) in wide.iter().zip(&narrow).zip(&xs) {
+            // The f32 input itself rounds x by up to half an ulp, and |mish'| ≤ 1.1.
+            let tol = 4.0 * f32::EPSILON as f64 * (1.0 + w.abs() + 1.1 * (*x as f64).abs());
+            assert!(
+                (*n as f64 - w).abs() < tol,
+                "mish({x}) = {n} in f32, {w} in f64"
+            );
+        }
+        let (g32, g64) = (mish_grad_f32(-1.3), mish_grad_f64(-1.3f32 as f64));
+        assert!((g32 as f64 - g64).abs() < 1e-6, "{g32} vs {g64}");
+        Ok(())
     }
 
     #[test]

@@ -13,7 +13,7 @@
 //! `+ res(x)`. Shapes: `x` `(B, T, in)`, tokens `(B, 1+N, U)` → `(B, T, out)`.
 
 use crate::nn::{
-    dropout, linear, sinusoidal_position_table, Conv1d, Conv1dBlock, LayerNorm, Linear,
+    dropout, gelu, linear, sinusoidal_position_table, Conv1d, Conv1dBlock, LayerNorm, Linear,
     MultiHeadAttention, SharedRng,
 };
 use candle_core::{Result, Tensor};
@@ -180,10 +180,7 @@ impl CrossAttentionConditioning {
         let kv = self.norm_cond.forward(&cond)?;
         let q = self.norm_query.forward(h)?;
         let h = (h + self.attn.forward(&q, &kv, train, rng)?)?;
-        let f = self
-            .ffn_in
-            .forward(&self.norm_ffn.forward(&h)?)?
-            .gelu_erf()?;
+        let f = gelu(&self.ffn_in.forward(&self.norm_ffn.forward(&h)?)?)?;
         let f = dropout(&f, self.dropout, train, rng)?;
         let f = dropout(&self.ffn_out.forward(&f)?, self.dropout, train, rng)?;
         h + f

@@ -1,0 +1,97 @@
+//! One CPU pass of a scalar function over a contiguous tensor, in the tensor's own precision:
+//! the shared body of the fused activations ([`super::mish`], [`super::gelu`]).
+//!
+//! Large tensors are split over candle's own worker pool (`candle_core::utils::barrier_pool`,
+//! the threads candle's element-wise ops run on) with candle's thresholds, so a fused
+//! activation uses the cores an unfused one would have.
+
+use candle_core::{CpuStorage, Layout, Result, Shape};
+use std::sync::Mutex;
+
+/// A scalar function in both precisions (each computed in its own: an `f32` tensor never
+/// goes through `f64`). A trait rather than function pointers, so that the loop inlines it.
+pub(crate) trait Scalar {
+    fn f32(x: f32) -> f32;
+    fn f64(x: f64) -> f64;
+}
+
+/// Below this many elements a map runs on the calling thread (candle's `PAR_ELEMWISE_MIN`).
+const PARALLEL_FROM: usize = 64 * 1024;
+
+/// Elements per unit of work handed to a worker (candle's `PAR_ELEMWISE_CHUNK`).
+const CHUNK: usize = 16 * 1024;
+
+/// `f` over `src`, on candle's workers when `src` is large.
+fn map_slice<T: Copy + Default + Send + Sync>(src: &[T], f: impl Fn(T) -> T + Sync) -> Vec<T> {
+    if src.len() < PARALLEL_FROM {
+        return src.iter().map(|&x| f(x)).collect();
+    }
+    let mut out = vec![T::default(); src.len()];
+    // Each unit's output slice behind its own (never contended) lock: disjoint writes from
+    // the workers without unsafe code.
+    let units: Vec<Mutex<&mut [T]>> = out.chunks_mut(CHUNK).map(Mutex::new).collect();
+    candle_core::utils::barrier_pool().execute_chunked(units.len(), |range| {
+        for u in range {
+            let mut dst = units[u].lock().unwrap_or_else(|p| p.into_inner());
+            let lo = u * CHUNK;
+            for (d, &x) in dst.iter_mut().zip(&src[lo..]) {
+                *d = f(x);
+            }
+        }
+    });
+    drop(units);
+    out
+}
+
+/// Applies `F` to every element of `s` under layout `l`. Errors when the layout is not
+/// contiguous or the dtype is neither `f32` nor `f64`, naming `op`.
+pub(crate) fn map_cpu<F: Scalar>(
+    op: &'static str,
+    s: &CpuStorage,
+    l: &Layout,
+) -> Result<(CpuStorage, Shape)> {
+    let (start, end) = l
+        .contiguous_offsets()
+        .ok_or_else(|| candle_core::Error::msg(format!("{op}: input must be contiguous")))?;
+    let out = match s {
+        CpuStorage::F32(v) => CpuStorage::F32(map_slice(&v[start..end], F::f32)),
+        CpuStorage::F64(v) => CpuStorage::F64(map_slice(&v[start..end], F::f64)),
+        _ => candle_core::bail!("{op}: only f32 and f64 are supported"),
+    };
+    Ok((out, l.shape().clone()))
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    struct Square;
+
+    impl Scalar for Square {
+        fn f32(x: f32) -> f32 {
+            x * x
+        }
+        fn f64(x: f64) -> f64 {
+            x * x
+        }
+    }
+
+    #[test]
+    fn a_large_map_on_the_workers_is_the_serial_one() -> Result<()> {
+        // Not a multiple of the chunk, above the parallel threshold, and with an offset.
+        let n = PARALLEL_FROM + 3 * CHUNK + 17;
+        let v: Vec<f32> = (0..n + 5).map(|i| i as f32 * 0.5 - 3.0).collect();
+        let l = Layout::contiguous_with_offset(n, 5);
+        let (CpuStorage::F32(out), shape) =
+            map_cpu::<Square>("square", &CpuStorage::F32(v.clone()), &l)?
+        else {
+            panic!("f32 in, f32 out");
+        };
+        assert_eq!(shape.elem_count(), n);
+        let want: Vec<f32> = v[5..].iter().map(|x| x * x).collect();
+        assert_eq!(out, want);
+        let small = Layout::contiguous(4);
+        assert!(map_cpu::<Square>("square", &CpuStorage::U8(vec![1; 4]), &small).is_err());
+        Ok(())
+    }
+}

@@ -16,10 +16,36 @@ pub(crate) trait Scalar {
 }
 
 /// Below this many elements a map runs on the calling thread (candle's `PAR_ELEMWISE_MIN`).
-const PARALLEL_FROM: usize = 64 * 1024;
+pub(crate) const PARALLEL_FROM: usize = 64 * 1024;
 
 /// Elements per unit of work handed to a worker (candle's `PAR_ELEMWISE_CHUNK`).
 const CHUNK: usize = 16 * 1024;
+
+/// Runs `f(i, chunk)` for every `chunk_len`-long chunk `i` of `out` (the last may be shorter):
+/// on candle's workers when `out` holds at least [`PARALLEL_FROM`] elements and has two or
+/// more chunks, else in order on the calling thread.
+pub(crate) fn for_each_chunk_mut<T: Send>(
+    out: &mut [T],
+    chunk_len: usize,
+    f: impl Fn(usize, &mut [T]) + Sync,
+) {
+    let chunk_len = chunk_len.max(1);
+    if out.len() < PARALLEL_FROM || out.len() <= chunk_len {
+        out.chunks_mut(chunk_len)
+            .enumerate()
+            .for_each(|(i, c)| f(i, c));
+        return;
+    }
+    // Each chunk behind its own (never contended) lock: disjoint writes from the workers
+    // without unsafe code.
+    let units: Vec<Mutex<&mut [T]>> = out.chunks_mut(chunk_len).map(Mutex::new).collect();
+    candle_core::utils::barrier_pool().execute_chunked(units.len(), |range| {
+        for i in range {
+            let mut dst = units[i].lock().unwrap_or_else(|p| p.into_inner());
+            f(i, &mut dst);
+        }
+    });
+}
 
 /// `f` over `src`, on candle's workers when `src` is large.
 fn map_slice<T: Copy + Default + Send + Sync>(src: &[T], f: impl Fn(T) -> T + Sync) -> Vec<T> {
@@ -27,19 +53,11 @@ fn map_slice<T: Copy + Default + Send + Sync>(src: &[T], f: impl Fn(T) -> T + Sy
         return src.iter().map(|&x| f(x)).collect();
     }
     let mut out = vec![T::default(); src.len()];
-    // Each unit's output slice behind its own (never contended) lock: disjoint writes from
-    // the workers without unsafe code.
-    let units: Vec<Mutex<&mut [T]>> = out.chunks_mut(CHUNK).map(Mutex::new).collect();
-    candle_core::utils::barrier_pool().execute_chunked(units.len(), |range| {
-        for u in range {
-            let mut dst = units[u].lock().unwrap_or_else(|p| p.into_inner());
-            let lo = u * CHUNK;
-            for (d, &x) in dst.iter_mut().zip(&src[lo..]) {
-                *d = f(x);
-            }
+    for_each_chunk_mut(&mut out, CHUNK, |i, dst| {
+        for (d, &x) in dst.iter_mut().zip(&src[i * CHUNK..]) {
+            *d = f(x);
         }
     });
-    drop(units);
     out
 }
 

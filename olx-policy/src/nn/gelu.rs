@@ -3,14 +3,71 @@
 //!
 //! candle's `gelu_erf` forward is one pass too, but its backward is eight tensor ops (square,
 //! negate, divide, exp, scale, multiply, erf, add), each a full pass with its own allocation.
-//! Here the derivative `Φ(x) + x φ(x)` is one pass. Any shape in, same shape out.
+//! Here the derivative `Φ(x) + x φ(x)` is one pass, and f32 tensors use a branch-free `erf` and
+//! `exp` that vectorize (within 4e-7 of libm's). Any shape in, same shape out.
 
 use super::elementwise::{map_cpu, Scalar};
 use candle_core::{CpuStorage, CustomOp1, Layout, Result, Shape, Tensor};
 
-// The same formulas in each precision: erf from libm (as candle's own gelu_erf uses).
+// f64 tensors: erf from libm (as candle's own gelu_erf uses). f32 tensors: the branch-free
+// approximations below, so that a loop over them vectorizes (libm's scalar `erff` was 90% of
+// the op, and PyTorch's vectorized GELU ten times faster).
+
+/// `erf(x)` in f32 as `x·P(x²)/Q(x²)` on `|x| ≤ 4`, clamped to `[−1, 1]` (`erf` rounds to ±1 in
+/// f32 beyond 3.92). P and Q (degree 5 in `x²`) are a weighted least-squares fit of `erf` on
+/// `[0, 4]` made for olx by `bench/fit_erf.py` (Lawson-reweighted toward the minimax error,
+/// 2.1e-8 in f64); evaluated in f32 the largest error is 3.2e-7 (the test
+/// `erf_f32_is_within_4e_7_everywhere` checks it on a dense grid).
+#[inline(always)]
+// The coefficients are the fit's, written as printed: P[0] is near 2/√π but not it.
+#[allow(clippy::approx_constant, clippy::excessive_precision)]
+fn erf_f32(x: f32) -> f32 {
+    const P: [f32; 6] = [
+        1.128_379,
+        0.196_251_47,
+        0.053_467_866,
+        0.004_003_771_3,
+        2.880_468_3e-4,
+        1.974_841_2e-6,
+    ];
+    const Q: [f32; 6] = [
+        1.0,
+        0.507_254_5,
+        0.116_477_51,
+        0.015_444_669,
+        0.001_216_395_4,
+        3.748_127e-5,
+    ];
+    let x = x.clamp(-4.0, 4.0);
+    let z = x * x;
+    let p = ((((P[5] * z + P[4]) * z + P[3]) * z + P[2]) * z + P[1]) * z + P[0];
+    let q = ((((Q[5] * z + Q[4]) * z + Q[3]) * z + Q[2]) * z + Q[1]) * z + Q[0];
+    (x * p / q).clamp(-1.0, 1.0)
+}
+
+/// `eʸ` in f32 for `y ≤ 0`, branch-free: `y = n ln 2 + r` with `|r| ≤ ln 2 / 2` (ln 2 split in
+/// two so that `n ln 2` is exact), `eʳ` by its Taylor series to `r⁷` (error below 6e-9
+/// relative), times `2ⁿ` built from its bits. Inputs below −87 give e⁻⁸⁷ (the smallest normal
+/// scale); a few ulp from the true value elsewhere (tested).
+#[inline(always)]
+fn exp_nonpositive_f32(y: f32) -> f32 {
+    const LN2_HI: f32 = 0.693_115_23;
+    const LN2_LO: f32 = 3.194_618_3e-5;
+    let y = y.clamp(-87.0, 0.0);
+    // Round to nearest for t ≤ 0 without `round` (a libm call on baseline x86-64): the
+    // truncation of t − ½ rounds toward zero, i.e. up, so n ∈ (t − ½, t + ½].
+    let n = (y * std::f32::consts::LOG2_E - 0.5) as i32;
+    let nf = n as f32;
+    let r = (y - nf * LN2_HI) - nf * LN2_LO;
+    let mut p = 1.0 / 5040.0;
+    for k in [720.0, 120.0, 24.0, 6.0, 2.0, 1.0, 1.0] {
+        p = p * r + 1.0 / k;
+    }
+    p * f32::from_bits(((n + 127) as u32) << 23)
+}
+
 fn gelu_f32(x: f32) -> f32 {
-    0.5 * x * (1.0 + libm::erff(x * std::f32::consts::FRAC_1_SQRT_2))
+    0.5 * x * (1.0 + erf_f32(x * std::f32::consts::FRAC_1_SQRT_2))
 }
 
 fn gelu_f64(x: f64) -> f64 {
@@ -21,8 +78,10 @@ fn gelu_f64(x: f64) -> f64 {
 const INV_SQRT_2PI_F64: f64 = 0.398_942_280_401_432_7;
 
 fn gelu_grad_f32(x: f32) -> f32 {
-    let cdf = 0.5 * (1.0 + libm::erff(x * std::f32::consts::FRAC_1_SQRT_2));
-    cdf + x * INV_SQRT_2PI_F64 as f32 * (-0.5 * x * x).exp()
+    let cdf = 0.5 * (1.0 + erf_f32(x * std::f32::consts::FRAC_1_SQRT_2));
+    // x φ(x) is below 1e-20 beyond |x| = 10; clamping keeps −x²/2 finite for any x.
+    let xd = x.clamp(-10.0, 10.0);
+    cdf + xd * INV_SQRT_2PI_F64 as f32 * exp_nonpositive_f32(-0.5 * xd * xd)
 }
 
 fn gelu_grad_f64(x: f64) -> f64 {
@@ -149,6 +208,35 @@ mod tests {
     }
 
     #[test]
+    fn erf_f32_is_within_4e_7_everywhere() {
+        let mut worst = (0.0f64, 0.0f32);
+        for i in -70_000..=70_000 {
+            let x = i as f32 * 1e-4;
+            let err = (erf_f32(x) as f64 - libm::erf(x as f64)).abs();
+            if err > worst.0 {
+                worst = (err, x);
+            }
+        }
+        assert!(worst.0 < 4e-7, "erf_f32 off by {} at {}", worst.0, worst.1);
+        assert_eq!((erf_f32(1e30), erf_f32(-f32::INFINITY)), (1.0, -1.0));
+        assert!(erf_f32(f32::NAN).is_nan());
+    }
+
+    #[test]
+    fn exp_nonpositive_f32_is_within_a_few_ulp() {
+        for i in 0..=86_900 {
+            let y = -(i as f32) * 1e-3;
+            let (got, want) = (exp_nonpositive_f32(y) as f64, (y as f64).exp());
+            assert!(
+                (got - want).abs() <= 4.0 * f32::EPSILON as f64 * want,
+                "exp({y}) = {got}, want {want}"
+            );
+        }
+        assert_eq!(exp_nonpositive_f32(0.0), 1.0);
+        assert!(exp_nonpositive_f32(-1e9) < 1e-37);
+    }
+
+    #[test]
     fn gradient_matches_finite_differences() -> Result<()> {
         let x = (test_tensor(&[3, 7], 0.2)? * 4.0)?;
         check_input_grad(gelu, &x, 1e-6)
@@ -172,7 +260,7 @@ mod tests {
         let v = Var::from_tensor(&x.to_dtype(DType::F32)?)?;
         let grads = gelu(v.as_tensor())?.sum_all()?.backward()?;
         let g: Vec<f32> = grads.get(v.as_tensor()).unwrap().to_vec1()?;
-        assert_eq!((g[0], g[4]), (0.0, 1.0), "{g:?}");
+        assert!(g[0].abs() < 1e-20 && g[4] == 1.0, "{g:?}");
         assert!((g[2] - 0.5).abs() < 1e-7, "{g:?}");
         Ok(())
     }

@@ -109,8 +109,17 @@ impl GroupNorm {
     }
 }
 
-/// Element types of the fused kernels.
-trait Elem: Copy {
+/// Element types of the fused kernels: per-element arithmetic runs in the tensor's own
+/// precision, sums over a group or over time in `f64`.
+trait Elem:
+    Copy
+    + Default
+    + Send
+    + Sync
+    + std::ops::Add<Output = Self>
+    + std::ops::Sub<Output = Self>
+    + std::ops::Mul<Output = Self>
+{
     fn to64(self) -> f64;
     fn from64(v: f64) -> Self;
 }
@@ -133,81 +142,173 @@ impl Elem for f64 {
     }
 }
 
+/// `Σ xs` and `Σ (xs − m)²` in `f64`, over four independent partial sums (so the loop can use
+/// vector lanes).
+fn sums<E: Elem>(xs: &[E], m: f64) -> (f64, f64) {
+    let (mut s, mut q) = ([0.0f64; 4], [0.0f64; 4]);
+    let mut quads = xs.chunks_exact(4);
+    for quad in &mut quads {
+        for i in 0..4 {
+            let v = quad[i].to64();
+            s[i] += v;
+            q[i] += (v - m) * (v - m);
+        }
+    }
+    for &v in quads.remainder() {
+        let v = v.to64();
+        s[0] += v;
+        q[0] += (v - m) * (v - m);
+    }
+    (s.iter().sum(), q.iter().sum())
+}
+
 /// Per-group mean and 1/σ of one sample `(T, C)` (two passes: mean, then variance).
 fn group_stats<E: Elem>(x: &[E], c: usize, g: usize, eps: f64) -> (Vec<f64>, Vec<f64>) {
     let cg = c / g;
     let n = (x.len() / c * cg) as f64;
     let mut mean = vec![0.0; g];
     for row in x.chunks_exact(c) {
-        for (ch, v) in row.iter().enumerate() {
-            mean[ch / cg] += v.to64();
+        for (m, grp) in mean.iter_mut().zip(row.chunks_exact(cg)) {
+            *m += sums(grp, 0.0).0;
         }
     }
     mean.iter_mut().for_each(|m| *m /= n);
     let mut var = vec![0.0; g];
     for row in x.chunks_exact(c) {
-        for (ch, v) in row.iter().enumerate() {
-            let d = v.to64() - mean[ch / cg];
-            var[ch / cg] += d * d;
+        for ((v, grp), &m) in var.iter_mut().zip(row.chunks_exact(cg)).zip(&mean) {
+            *v += sums(grp, m).1;
         }
     }
     let rstd = var.iter().map(|v| 1.0 / (v / n + eps).sqrt()).collect();
     (mean, rstd)
 }
 
-fn gn_forward<E: Elem>(x: &[E], gamma: &[E], beta: &[E], b: usize, g: usize, eps: f64) -> Vec<E> {
+/// A per-group value repeated for each of the group's `cg` channels.
+fn per_channel(per_group: &[f64], cg: usize) -> impl Iterator<Item = f64> + '_ {
+    per_group
+        .iter()
+        .flat_map(move |&v| std::iter::repeat_n(v, cg))
+}
+
+/// One sample's forward: `y = x · a + s` per channel, with `a = γ/σ` and `s = β − μ γ/σ`.
+fn gn_sample_forward<E: Elem>(x: &[E], gamma: &[E], beta: &[E], g: usize, eps: f64, y: &mut [E]) {
     let c = gamma.len();
-    let cg = c / g;
-    let mut y = Vec::with_capacity(x.len());
-    for sample in x.chunks_exact(x.len() / b) {
-        let (mean, rstd) = group_stats(sample, c, g, eps);
-        for row in sample.chunks_exact(c) {
-            for (ch, v) in row.iter().enumerate() {
-                let k = ch / cg;
-                let xh = (v.to64() - mean[k]) * rstd[k];
-                y.push(E::from64(xh * gamma[ch].to64() + beta[ch].to64()));
-            }
+    let (mean, rstd) = group_stats(x, c, g, eps);
+    let (mut a, mut s) = (Vec::with_capacity(c), Vec::with_capacity(c));
+    for (((m, r), gm), bt) in per_channel(&mean, c / g)
+        .zip(per_channel(&rstd, c / g))
+        .zip(gamma)
+        .zip(beta)
+    {
+        let scale = r * gm.to64();
+        a.push(E::from64(scale));
+        s.push(E::from64(bt.to64() - m * scale));
+    }
+    for (row, out) in x.chunks_exact(c).zip(y.chunks_exact_mut(c)) {
+        for (((o, &v), &a), &s) in out.iter_mut().zip(row).zip(&a).zip(&s) {
+            *o = v * a + s;
         }
     }
+}
+
+fn gn_forward<E: Elem>(x: &[E], gamma: &[E], beta: &[E], b: usize, g: usize, eps: f64) -> Vec<E> {
+    let mut y = vec![E::default(); x.len()];
+    let per = x.len() / b.max(1);
+    super::elementwise::for_each_chunk_mut(&mut y, per, |i, ys| {
+        gn_sample_forward(&x[i * per..(i + 1) * per], gamma, beta, g, eps, ys)
+    });
     y
+}
+
+/// One sample's backward: writes `dx` and returns its `[dγ (C) | dβ (C)]` terms.
+///
+/// With `x̂ = (x − μ)/σ`, `dβ = Σ_t dy`, `dγ = Σ_t dy x̂`, and per group `s1 = Σ γ dβ`,
+/// `s2 = Σ γ dγ` over the group's channels: `dx = (γ dy − s1/n − x̂ s2/n)/σ`, computed as
+/// `dx = A dy − q x + r` with `A = γ/σ`, `q = s2/(n σ²)`, `r = q μ − s1/(n σ)`.
+fn gn_sample_backward<E: Elem>(
+    x: &[E],
+    gamma: &[E],
+    dy: &[E],
+    g: usize,
+    eps: f64,
+    dx: &mut [E],
+) -> Vec<f64> {
+    let c = gamma.len();
+    let cg = c / g;
+    let n = (x.len() / c * cg) as f64;
+    let (mean, rstd) = group_stats(x, c, g, eps);
+    let mean_c: Vec<E> = per_channel(&mean, cg).map(E::from64).collect();
+    let rstd_c: Vec<E> = per_channel(&rstd, cg).map(E::from64).collect();
+    let (mut dgamma, mut dbeta) = (vec![0.0f64; c], vec![0.0f64; c]);
+    for (row, drow) in x.chunks_exact(c).zip(dy.chunks_exact(c)) {
+        for ((((dg, db), (&v, &d)), &m), &r) in dgamma
+            .iter_mut()
+            .zip(dbeta.iter_mut())
+            .zip(row.iter().zip(drow))
+            .zip(&mean_c)
+            .zip(&rstd_c)
+        {
+            *dg += (d * ((v - m) * r)).to64();
+            *db += d.to64();
+        }
+    }
+    let (mut s1, mut s2) = (vec![0.0; g], vec![0.0; g]);
+    for (ch, gm) in gamma.iter().enumerate() {
+        s1[ch / cg] += gm.to64() * dbeta[ch];
+        s2[ch / cg] += gm.to64() * dgamma[ch];
+    }
+    let (mut a, mut q, mut r) = (
+        Vec::with_capacity(c),
+        Vec::with_capacity(c),
+        Vec::with_capacity(c),
+    );
+    for (ch, gm) in gamma.iter().enumerate() {
+        let k = ch / cg;
+        let qk = s2[k] / n * rstd[k] * rstd[k];
+        a.push(E::from64(gm.to64() * rstd[k]));
+        q.push(E::from64(qk));
+        r.push(E::from64(qk * mean[k] - s1[k] / n * rstd[k]));
+    }
+    for ((row, drow), out) in x
+        .chunks_exact(c)
+        .zip(dy.chunks_exact(c))
+        .zip(dx.chunks_exact_mut(c))
+    {
+        for (((((o, &v), &d), &a), &q), &r) in
+            out.iter_mut().zip(row).zip(drow).zip(&a).zip(&q).zip(&r)
+        {
+            *o = a * d - q * v + r;
+        }
+    }
+    dgamma.extend(dbeta);
+    dgamma
 }
 
 /// Returns `[dx (B·T·C) | dγ (C) | dβ (C)]` packed in one buffer.
 fn gn_backward<E: Elem>(x: &[E], gamma: &[E], dy: &[E], b: usize, g: usize, eps: f64) -> Vec<E> {
     let c = gamma.len();
-    let cg = c / g;
-    let per = x.len() / b;
-    let n = (per / c * cg) as f64;
-    let mut dx = Vec::with_capacity(x.len() + 2 * c);
-    let mut dgamma = vec![0.0; c];
-    let mut dbeta = vec![0.0; c];
-    for (sample, dys) in x.chunks_exact(per).zip(dy.chunks_exact(per)) {
-        let (mean, rstd) = group_stats(sample, c, g, eps);
-        let mut s1 = vec![0.0; g];
-        let mut s2 = vec![0.0; g];
-        for (row, drow) in sample.chunks_exact(c).zip(dys.chunks_exact(c)) {
-            for ch in 0..c {
-                let k = ch / cg;
-                let xh = (row[ch].to64() - mean[k]) * rstd[k];
-                let d = drow[ch].to64();
-                let dxh = d * gamma[ch].to64();
-                s1[k] += dxh;
-                s2[k] += dxh * xh;
-                dgamma[ch] += d * xh;
-                dbeta[ch] += d;
-            }
-        }
-        for (row, drow) in sample.chunks_exact(c).zip(dys.chunks_exact(c)) {
-            for ch in 0..c {
-                let k = ch / cg;
-                let xh = (row[ch].to64() - mean[k]) * rstd[k];
-                let dxh = drow[ch].to64() * gamma[ch].to64();
-                dx.push(E::from64(rstd[k] * (dxh - s1[k] / n - xh * s2[k] / n)));
-            }
-        }
+    let per = x.len() / b.max(1);
+    let mut dx = vec![E::default(); x.len()];
+    let terms: Vec<std::sync::Mutex<Vec<f64>>> =
+        (0..b).map(|_| std::sync::Mutex::new(Vec::new())).collect();
+    super::elementwise::for_each_chunk_mut(&mut dx, per, |i, out| {
+        let t = gn_sample_backward(
+            &x[i * per..(i + 1) * per],
+            gamma,
+            &dy[i * per..(i + 1) * per],
+            g,
+            eps,
+            out,
+        );
+        *terms[i].lock().unwrap_or_else(|p| p.into_inner()) = t;
+    });
+    // The samples' dγ and dβ terms, summed in sample order (the same on any thread count).
+    let mut sum = vec![0.0f64; 2 * c];
+    for t in terms {
+        let t = t.into_inner().unwrap_or_else(|p| p.into_inner());
+        sum.iter_mut().zip(&t).for_each(|(s, v)| *s += v);
     }
-    dx.extend(dgamma.into_iter().map(E::from64));
-    dx.extend(dbeta.into_iter().map(E::from64));
+    dx.extend(sum.into_iter().map(E::from64));
     dx
 }
 
@@ -341,7 +442,7 @@ impl CustomOp3 for FusedGroupNormBwd {
 mod tests {
     use super::*;
     use crate::nn::gradcheck::{check_input_grad, check_var_grads, test_tensor};
-    use candle_core::{DType, Device};
+    use candle_core::{DType, Device, Var};
     use candle_nn::VarMap;
 
     #[test]
@@ -411,6 +512,68 @@ mod tests {
         assert!(d < 1e-12, "fused vs composed: {d}");
         let img = test_tensor(&[2, 4, 2, 2], 0.6)?;
         check_input_grad(|x| gn.forward_nchw(x), &img, 1e-6)?;
+        Ok(())
+    }
+
+    #[test]
+    fn large_f32_batches_on_the_workers_match_the_composed_f64_layer() -> Result<()> {
+        // 9 × 16 × 512 = 73 728 elements: split over candle's workers by sample.
+        let (b, t, c) = (9, 16, 512);
+        let dev = Device::Cpu;
+        let map = VarMap::new();
+        let gn64 = GroupNorm::new(8, c, VarBuilder::from_varmap(&map, DType::F64, &dev))?;
+        for (name, var) in map.data().lock().unwrap().iter() {
+            let phase = if name.contains("weight") { 0.2 } else { 1.1 };
+            var.set(&(test_tensor(&[c], phase)? + 1.5)?)?;
+        }
+        let map32 = VarMap::new();
+        let gn32 = GroupNorm::new(8, c, VarBuilder::from_varmap(&map32, DType::F32, &dev))?;
+        for (name, var) in map32.data().lock().unwrap().iter() {
+            let wide = map.data().lock().unwrap()[name].as_tensor().clone();
+            var.set(&wide.to_dtype(DType::F32)?)?;
+        }
+        let x64 = ((test_tensor(&[b, t, c], 0.4)? * 3.0)? + 0.5)?;
+        let w64 = test_tensor(&[b, t, c], 2.3)?;
+        let grads =
+            |gn: &GroupNorm, x: &Tensor, w: &Tensor, composed: bool| -> Result<Vec<Tensor>> {
+                let v = Var::from_tensor(x)?;
+                let y = if composed {
+                    gn.forward_composed(v.as_tensor())?
+                } else {
+                    gn.forward(v.as_tensor())?
+                };
+                let g = (&y * w)?.sum_all()?.backward()?;
+                let mut out = vec![
+                    y.to_dtype(DType::F64)?,
+                    g.get(v.as_tensor()).unwrap().to_dtype(DType::F64)?,
+                ];
+                for p in [&gn.weight, &gn.bias] {
+                    if let Some(gp) = g.get(p) {
+                        out.push(gp.to_dtype(DType::F64)?);
+                    }
+                }
+                Ok(out)
+            };
+        let want = grads(&gn64, &x64, &w64, true)?;
+        let f64_fused = grads(&gn64, &x64, &w64, false)?;
+        let f32_fused = grads(
+            &gn32,
+            &x64.to_dtype(DType::F32)?,
+            &w64.to_dtype(DType::F32)?,
+            false,
+        )?;
+        assert_eq!(want.len(), 4, "the composed layer's parameter gradients");
+        for (what, tol, got) in [("f64", 1e-10, &f64_fused), ("f32", 2e-4, &f32_fused)] {
+            assert_eq!(got.len(), 4, "{what}: y, dx, dγ, dβ");
+            for (i, (a, b)) in got.iter().zip(&want).enumerate() {
+                let scale = b.abs()?.max_all()?.to_scalar::<f64>()?.max(1.0);
+                let d = (a - b)?.abs()?.max_all()?.to_scalar::<f64>()?;
+                assert!(
+                    d < tol * scale,
+                    "{what} output {i}: off by {d} (scale {scale})"
+                );
+            }
+        }
         Ok(())
     }
 

@@ -23,14 +23,17 @@ const CHUNK: usize = 16 * 1024;
 
 /// Runs `f(i, chunk)` for every `chunk_len`-long chunk `i` of `out` (the last may be shorter):
 /// on candle's workers when `out` holds at least [`PARALLEL_FROM`] elements and has two or
-/// more chunks, else in order on the calling thread.
+/// more chunks, else in order on the calling thread. Also in order inside a one-thread rayon
+/// pool (a job given one core of several, as `olx::training::train_policies` runs side-by-side
+/// trainings): candle's workers are shared by the whole process, and two jobs would queue for
+/// them.
 pub(crate) fn for_each_chunk_mut<T: Send>(
     out: &mut [T],
     chunk_len: usize,
     f: impl Fn(usize, &mut [T]) + Sync,
 ) {
     let chunk_len = chunk_len.max(1);
-    if out.len() < PARALLEL_FROM || out.len() <= chunk_len {
+    if out.len() < PARALLEL_FROM || out.len() <= chunk_len || rayon::current_num_threads() == 1 {
         out.chunks_mut(chunk_len)
             .enumerate()
             .for_each(|(i, c)| f(i, c));
@@ -108,6 +111,17 @@ mod tests {
         assert_eq!(shape.elem_count(), n);
         let want: Vec<f32> = v[5..].iter().map(|x| x * x).collect();
         assert_eq!(out, want);
+        // Inside a one-thread pool the same map runs on the calling thread, with the same result.
+        let pool = rayon::ThreadPoolBuilder::new()
+            .num_threads(1)
+            .build()
+            .unwrap();
+        let (CpuStorage::F32(alone), _) =
+            pool.install(|| map_cpu::<Square>("square", &CpuStorage::F32(v.clone()), &l))?
+        else {
+            panic!("f32 in, f32 out");
+        };
+        assert_eq!(alone, want);
         let small = Layout::contiguous(4);
         assert!(map_cpu::<Square>("square", &CpuStorage::U8(vec![1; 4]), &small).is_err());
         Ok(())

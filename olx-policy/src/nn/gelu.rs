@@ -66,6 +66,7 @@ fn exp_nonpositive_f32(y: f32) -> f32 {
     p * f32::from_bits(((n + 127) as u32) << 23)
 }
 
+#[inline(always)]
 fn gelu_f32(x: f32) -> f32 {
     0.5 * x * (1.0 + erf_f32(x * std::f32::consts::FRAC_1_SQRT_2))
 }
@@ -77,6 +78,7 @@ fn gelu_f64(x: f64) -> f64 {
 /// 1/√(2π), the standard normal density at 0.
 const INV_SQRT_2PI_F64: f64 = 0.398_942_280_401_432_7;
 
+#[inline(always)]
 fn gelu_grad_f32(x: f32) -> f32 {
     let cdf = 0.5 * (1.0 + erf_f32(x * std::f32::consts::FRAC_1_SQRT_2));
     // x φ(x) is below 1e-20 beyond |x| = 10; clamping keeps −x²/2 finite for any x.
@@ -92,9 +94,11 @@ fn gelu_grad_f64(x: f64) -> f64 {
 struct Gelu;
 
 impl Scalar for Gelu {
+    #[inline(always)]
     fn f32(x: f32) -> f32 {
         gelu_f32(x)
     }
+    #[inline(always)]
     fn f64(x: f64) -> f64 {
         gelu_f64(x)
     }
@@ -103,9 +107,11 @@ impl Scalar for Gelu {
 struct GeluGrad;
 
 impl Scalar for GeluGrad {
+    #[inline(always)]
     fn f32(x: f32) -> f32 {
         gelu_grad_f32(x)
     }
+    #[inline(always)]
     fn f64(x: f64) -> f64 {
         gelu_grad_f64(x)
     }

@@ -14,6 +14,7 @@ const LINEAR_ABOVE: f64 = 20.0;
 // cost of going through f64, and within a few ulp of the f64 result).
 macro_rules! mish_fns {
     ($t:ty, $mish:ident, $grad:ident) => {
+        #[inline(always)]
         fn $mish(x: $t) -> $t {
             if x > LINEAR_ABOVE as $t {
                 return x;
@@ -24,6 +25,7 @@ macro_rules! mish_fns {
             x * n / (n + 2.0)
         }
 
+        #[inline(always)]
         fn $grad(x: $t) -> $t {
             if x > LINEAR_ABOVE as $t {
                 return 1.0;
@@ -43,9 +45,11 @@ mish_fns!(f64, mish_f64, mish_grad_f64);
 struct Mish;
 
 impl Scalar for Mish {
+    #[inline(always)]
     fn f32(x: f32) -> f32 {
         mish_f32(x)
     }
+    #[inline(always)]
     fn f64(x: f64) -> f64 {
         mish_f64(x)
     }
@@ -54,9 +58,11 @@ impl Scalar for Mish {
 struct MishGrad;
 
 impl Scalar for MishGrad {
+    #[inline(always)]
     fn f32(x: f32) -> f32 {
         mish_grad_f32(x)
     }
+    #[inline(always)]
     fn f64(x: f64) -> f64 {
         mish_grad_f64(x)
     }

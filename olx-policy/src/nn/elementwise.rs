@@ -15,6 +15,27 @@ pub(crate) trait Scalar {
     fn f64(x: f64) -> f64;
 }
 
+/// `eʸ` in f32, branch-free so that a loop over it vectorizes (glibc's `expf` is a call per
+/// element): `y = n ln 2 + r` with `n` rounded to nearest (by adding and subtracting 1.5·2²³,
+/// as `round` is a libm call on baseline x86-64) and `|r| ≤ ln 2 / 2`, ln 2 split in two so
+/// that `n ln 2` is exact, `eʳ` by its Taylor series to `r⁷` (below 6e-9 relative), times `2ⁿ`
+/// built from its bits. `y` is clamped to `[−87, 88]` (e⁻⁸⁷ is near the smallest normal
+/// `f32`, e⁸⁸ near the largest); NaN stays NaN. Within a few ulp of the true value (tested).
+#[inline(always)]
+pub(crate) fn exp_f32(y: f32) -> f32 {
+    const LN2_HI: f32 = 0.693_115_23;
+    const LN2_LO: f32 = 3.194_618_3e-5;
+    const ROUND: f32 = 12_582_912.0;
+    let y = y.clamp(-87.0, 88.0);
+    let nf = (y * std::f32::consts::LOG2_E + ROUND) - ROUND;
+    let r = (y - nf * LN2_HI) - nf * LN2_LO;
+    let mut p = 1.0 / 5040.0;
+    for k in [720.0, 120.0, 24.0, 6.0, 2.0, 1.0, 1.0] {
+        p = p * r + 1.0 / k;
+    }
+    p * f32::from_bits(((nf as i32 + 127) as u32) << 23)
+}
+
 /// Below this many elements a map runs on the calling thread (candle's `PAR_ELEMWISE_MIN`).
 pub(crate) const PARALLEL_FROM: usize = 64 * 1024;
 
@@ -95,6 +116,22 @@ mod tests {
         fn f64(x: f64) -> f64 {
             x * x
         }
+    }
+
+    #[test]
+    fn exp_f32_is_within_a_few_ulp_over_its_range() {
+        // Inside the clamp (−87.00001 in f32 is outside it).
+        for i in -86_999..=87_999 {
+            let y = i as f32 * 1e-3;
+            let (got, want) = (exp_f32(y) as f64, (y as f64).exp());
+            assert!(
+                (got - want).abs() <= 4.0 * f32::EPSILON as f64 * want,
+                "exp({y}) = {got}, want {want}"
+            );
+        }
+        assert_eq!(exp_f32(0.0), 1.0);
+        assert!(exp_f32(-1e9) < 1e-37 && exp_f32(1e9) > 1e38);
+        assert!(exp_f32(f32::NAN).is_nan());
     }
 
     #[test]

@@ -4,9 +4,9 @@
 //! candle's `gelu_erf` forward is one pass too, but its backward is eight tensor ops (square,
 //! negate, divide, exp, scale, multiply, erf, add), each a full pass with its own allocation.
 //! Here the derivative `Φ(x) + x φ(x)` is one pass, and f32 tensors use a branch-free `erf` and
-//! `exp` that vectorize (within 4e-7 of libm's). Any shape in, same shape out.
+//! `exp` ([`super::elementwise`]) that vectorize (within 4e-7 of libm's). Any shape in, same shape out.
 
-use super::elementwise::{map_cpu, Scalar};
+use super::elementwise::{exp_f32, map_cpu, Scalar};
 use candle_core::{CpuStorage, CustomOp1, Layout, Result, Shape, Tensor};
 
 // f64 tensors: erf from libm (as candle's own gelu_erf uses). f32 tensors: the branch-free
@@ -45,27 +45,6 @@ fn erf_f32(x: f32) -> f32 {
     (x * p / q).clamp(-1.0, 1.0)
 }
 
-/// `eʸ` in f32 for `y ≤ 0`, branch-free: `y = n ln 2 + r` with `|r| ≤ ln 2 / 2` (ln 2 split in
-/// two so that `n ln 2` is exact), `eʳ` by its Taylor series to `r⁷` (error below 6e-9
-/// relative), times `2ⁿ` built from its bits. Inputs below −87 give e⁻⁸⁷ (the smallest normal
-/// scale); a few ulp from the true value elsewhere (tested).
-#[inline(always)]
-fn exp_nonpositive_f32(y: f32) -> f32 {
-    const LN2_HI: f32 = 0.693_115_23;
-    const LN2_LO: f32 = 3.194_618_3e-5;
-    let y = y.clamp(-87.0, 0.0);
-    // Round to nearest for t ≤ 0 without `round` (a libm call on baseline x86-64): the
-    // truncation of t − ½ rounds toward zero, i.e. up, so n ∈ (t − ½, t + ½].
-    let n = (y * std::f32::consts::LOG2_E - 0.5) as i32;
-    let nf = n as f32;
-    let r = (y - nf * LN2_HI) - nf * LN2_LO;
-    let mut p = 1.0 / 5040.0;
-    for k in [720.0, 120.0, 24.0, 6.0, 2.0, 1.0, 1.0] {
-        p = p * r + 1.0 / k;
-    }
-    p * f32::from_bits(((n + 127) as u32) << 23)
-}
-
 #[inline(always)]
 fn gelu_f32(x: f32) -> f32 {
     0.5 * x * (1.0 + erf_f32(x * std::f32::consts::FRAC_1_SQRT_2))
@@ -83,7 +62,7 @@ fn gelu_grad_f32(x: f32) -> f32 {
     let cdf = 0.5 * (1.0 + erf_f32(x * std::f32::consts::FRAC_1_SQRT_2));
     // x φ(x) is below 1e-20 beyond |x| = 10; clamping keeps −x²/2 finite for any x.
     let xd = x.clamp(-10.0, 10.0);
-    cdf + xd * INV_SQRT_2PI_F64 as f32 * exp_nonpositive_f32(-0.5 * xd * xd)
+    cdf + xd * INV_SQRT_2PI_F64 as f32 * exp_f32(-0.5 * xd * xd)
 }
 
 fn gelu_grad_f64(x: f64) -> f64 {
@@ -226,20 +205,6 @@ mod tests {
         assert!(worst.0 < 4e-7, "erf_f32 off by {} at {}", worst.0, worst.1);
         assert_eq!((erf_f32(1e30), erf_f32(-f32::INFINITY)), (1.0, -1.0));
         assert!(erf_f32(f32::NAN).is_nan());
-    }
-
-    #[test]
-    fn exp_nonpositive_f32_is_within_a_few_ulp() {
-        for i in 0..=86_900 {
-            let y = -(i as f32) * 1e-3;
-            let (got, want) = (exp_nonpositive_f32(y) as f64, (y as f64).exp());
-            assert!(
-                (got - want).abs() <= 4.0 * f32::EPSILON as f64 * want,
-                "exp({y}) = {got}, want {want}"
-            );
-        }
-        assert_eq!(exp_nonpositive_f32(0.0), 1.0);
-        assert!(exp_nonpositive_f32(-1e9) < 1e-37);
     }
 
     #[test]

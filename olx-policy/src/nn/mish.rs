@@ -4,43 +4,52 @@
 //! `softplus(x) = ln(1 + eˣ)` is evaluated as `max(x, 0) + ln(1 + e^{−|x|})`, which never
 //! overflows (candle's `ops::mish` gives NaN gradients above x ≈ 89). Any shape in, same shape out.
 
-use super::elementwise::{map_cpu, Scalar};
+use super::elementwise::{exp_f32, map_cpu, Scalar};
 use candle_core::{CpuStorage, CustomOp1, Layout, Result, Shape, Tensor};
 
 /// Above this input Mish equals `x` to double precision (and `eˣ` would overflow `f32` later).
 const LINEAR_ABOVE: f64 = 20.0;
 
-// The same formulas in each precision (an f32 tensor is computed in f32 throughout: half the
-// cost of going through f64, and within a few ulp of the f64 result).
+// The same formulas in each precision (an f32 tensor is computed in f32 throughout, with the
+// branch-free `exp_f32` so that the loop vectorizes; f64 with `f64::exp`). Both sides of the
+// `x > LINEAR_ABOVE` choice are computed, so it is a select, not a branch; NaN stays NaN.
 macro_rules! mish_fns {
-    ($t:ty, $mish:ident, $grad:ident) => {
+    ($t:ty, $exp:path, $mish:ident, $grad:ident) => {
         #[inline(always)]
         fn $mish(x: $t) -> $t {
-            if x > LINEAR_ABOVE as $t {
-                return x;
-            }
+            let linear = x > LINEAR_ABOVE as $t;
+            let xc = if linear { LINEAR_ABOVE as $t } else { x };
             // tanh(ln(1 + e)) = ((1+e)² − 1)/((1+e)² + 1) = n/(n + 2) with n = e² + 2e.
-            let e = x.exp();
+            let e = $exp(xc);
             let n = e * (e + 2.0);
-            x * n / (n + 2.0)
+            let y = xc * n / (n + 2.0);
+            if linear {
+                x
+            } else {
+                y
+            }
         }
 
         #[inline(always)]
         fn $grad(x: $t) -> $t {
-            if x > LINEAR_ABOVE as $t {
-                return 1.0;
-            }
-            let e = x.exp();
+            let linear = x > LINEAR_ABOVE as $t;
+            let xc = if linear { LINEAR_ABOVE as $t } else { x };
+            let e = $exp(xc);
             let n = e * (e + 2.0);
             let t = n / (n + 2.0);
             let sigmoid = e / (1.0 + e);
-            t + x * (1.0 - t * t) * sigmoid
+            let g = t + xc * (1.0 - t * t) * sigmoid;
+            if linear {
+                1.0
+            } else {
+                g
+            }
         }
     };
 }
 
-mish_fns!(f32, mish_f32, mish_grad_f32);
-mish_fns!(f64, mish_f64, mish_grad_f64);
+mish_fns!(f32, exp_f32, mish_f32, mish_grad_f32);
+mish_fns!(f64, f64::exp, mish_f64, mish_grad_f64);
 
 struct Mish;
 

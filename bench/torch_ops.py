@@ -56,6 +56,34 @@ def main():
         print(f"RESULT mish|{shape}|{timed(F.mish, x, a.rounds)}")
         wide = leaf(BATCH, 4 * c, t)
         print(f"RESULT gelu|C={4 * c} T={t}|{timed(F.gelu, wide, a.rounds)}")
+    # One optimizer step and one EMA update (diffusion_policy's EMAModel: mul_, add_ per
+    # parameter), over the U-Nets' parameter counts in 64 Ki- and 1 Mi-element tensors.
+    sizes = [("laptop", 4_159_874, 64 * 1024)]
+    if not a.quick:
+        sizes.append(("paper", 64_887_690, 1024 * 1024))
+    for name, n_params, chunk in sizes:
+        params = []
+        left = n_params
+        while left > 0:
+            n = min(left, chunk)
+            params.append((torch.randn(n) * 0.1).requires_grad_(True))
+            left -= n
+        for p in params:
+            p.grad = torch.randn_like(p)
+        opt = torch.optim.AdamW(params, lr=1e-4, betas=(0.95, 0.999), eps=1e-8, weight_decay=1e-6)
+        ema = [p.detach().clone() for p in params]
+        decay = 0.9
+        ts = []
+        for r in range(a.rounds + 1):
+            t0 = time.perf_counter()
+            opt.step()
+            with torch.no_grad():
+                for e, p in zip(ema, params):
+                    e.mul_(decay)
+                    e.add_(p.data, alpha=1 - decay)
+            if r > 0:
+                ts.append((time.perf_counter() - t0) * 1e3)
+        print(f"RESULT adamw + ema|{name} {n_params}|{statistics.median(ts)}")
 
 
 if __name__ == "__main__":

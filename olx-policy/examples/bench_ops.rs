@@ -12,7 +12,11 @@
 //!   gradients — `torch.mm`;
 //! - `group_norm 8`: `olx_policy::nn::GroupNorm` (8 groups, affine) — `nn.GroupNorm`;
 //! - `mish`: `olx_policy::nn::mish` (fused) — `F.mish`; also against `mish_composed`;
-//! - `gelu`: `olx_policy::nn::gelu` (fused) — `F.gelu`; also against candle's `gelu_erf`.
+//! - `gelu`: `olx_policy::nn::gelu` (fused) — `F.gelu`; also against candle's `gelu_erf`;
+//! - `adamw + ema`: one optimizer step (`olx_policy::train::optim::AdamW`, Diffusion Policy's
+//!   settings) and one EMA update over the laptop (4 159 874) and paper (64 887 690) U-Nets'
+//!   parameter counts, as 64 Ki- and 1 Mi-element tensors — `torch.optim.AdamW` and
+//!   diffusion_policy's `EMAModel` update (`mul_`, `add_` per parameter).
 //!
 //! ```text
 //! cargo run --release -p olx-policy --example bench_ops -- [--rounds 20] [--quick] [--torch PYTHON_WITH_TORCH]
@@ -23,6 +27,7 @@
 use candle_core::{DType, Device, Result, Tensor, Var};
 use candle_nn::{VarBuilder, VarMap};
 use olx_policy::nn::{gelu, mish, mish_composed, Conv1d, GroupNorm};
+use olx_policy::train::optim::{AdamW, AdamWConfig, Ema, EmaConfig};
 use std::collections::BTreeMap;
 use std::time::Instant;
 
@@ -169,6 +174,45 @@ fn torch_results(
     Some(res)
 }
 
+/// Median milliseconds of one AdamW step plus one EMA update over `n_params` parameters in
+/// tensors of `chunk` elements (gradients fixed, from one backward pass).
+fn optimizer_row(name: &'static str, n_params: usize, chunk: usize, rounds: usize) -> Result<Row> {
+    let dev = Device::Cpu;
+    let mut params = std::collections::BTreeMap::new();
+    let (mut left, mut i) = (n_params, 0);
+    while left > 0 {
+        let n = left.min(chunk);
+        let p = Var::from_tensor(&(Tensor::randn(0f32, 1.0, n, &dev)? * 0.1)?)?;
+        params.insert(format!("p{i:05}"), p);
+        (left, i) = (left - n, i + 1);
+    }
+    let list: Vec<(String, Var)> = params.clone().into_iter().collect();
+    let err = |e: olx_policy::error::PolicyError| candle_core::Error::Msg(e.to_string());
+    let mut opt = AdamW::new(params, AdamWConfig::default()).map_err(err)?;
+    let mut ema = Ema::new(&list, EmaConfig::default()).map_err(err)?;
+    let mut loss = Tensor::zeros((), DType::F32, &dev)?;
+    for (_, p) in &list {
+        let w = Tensor::randn(0f32, 1.0, p.as_tensor().shape(), &dev)?;
+        loss = (loss + (p.as_tensor() * w)?.sum_all()?)?;
+    }
+    let grads = loss.backward()?;
+    let mut ts = Vec::new();
+    for round in 0..=rounds {
+        let t0 = Instant::now();
+        opt.step(&grads, 1e-4).map_err(err)?;
+        ema.update(&list).map_err(err)?;
+        if round > 0 {
+            ts.push(t0.elapsed().as_secs_f64() * 1e3);
+        }
+    }
+    Ok(Row {
+        op: "adamw + ema",
+        shape: format!("{name} {n_params}"),
+        ms: median(ts),
+        baseline: None,
+    })
+}
+
 fn main() -> Result<()> {
     let args: Vec<String> = std::env::args().collect();
     let arg = |name: &str| {
@@ -189,6 +233,10 @@ fn main() -> Result<()> {
     let mut rows = Vec::new();
     for &(c, t) in &levels {
         rows.extend(level_rows(c, t, rounds)?);
+    }
+    rows.push(optimizer_row("laptop", 4_159_874, 64 * 1024, rounds)?);
+    if !quick {
+        rows.push(optimizer_row("paper", 64_887_690, 1024 * 1024, rounds)?);
     }
     let torch = arg("--torch").and_then(|py| torch_results(&py, rounds, quick));
     println!("forward + backward, batch {BATCH}, f32, median of {rounds}");

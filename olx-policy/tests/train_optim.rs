@@ -216,3 +216,70 @@ fn optimizer_and_ema_state_hold_no_graph() {
         assert!(!t.track_op(), "EMA weight {name} tracks a graph");
     }
 }
+
+#[test]
+fn the_fused_cpu_step_is_the_composed_tensor_ops_bit_for_bit() {
+    // AdamW and the EMA run one pass per parameter on contiguous f32 CPU tensors; their values
+    // must be exactly those of the tensor-op formulas (the path of every other tensor).
+    let dev = Device::Cpu;
+    let theta0 = Tensor::randn(0f32, 1.0, (37, 5), &dev).unwrap();
+    let w = Var::from_tensor(&theta0).unwrap();
+    let mut params = BTreeMap::new();
+    params.insert("w".to_string(), w.clone());
+    let cfg = AdamWConfig {
+        lr: 3e-3,
+        weight_decay: 0.1,
+        ..AdamWConfig::default()
+    };
+    let mut opt = AdamW::new(params, cfg.clone()).unwrap();
+    let list = vec![("w".to_string(), w.clone())];
+    let mut ema = Ema::new(&list, EmaConfig::default()).unwrap();
+    let (mut theta, mut m, mut v) = (
+        theta0.clone(),
+        theta0.zeros_like().unwrap(),
+        theta0.zeros_like().unwrap(),
+    );
+    let mut avg = theta0.copy().unwrap();
+    let target = Tensor::randn(0f32, 1.0, (37, 5), &dev).unwrap();
+    for k in 1..=4 {
+        let lr = cfg.lr * k as f64 / 4.0;
+        let d = EmaConfig::default().decay(ema.updates());
+        let loss = (w.as_tensor() - &target)
+            .unwrap()
+            .sqr()
+            .unwrap()
+            .sum_all()
+            .unwrap();
+        let grads = loss.backward().unwrap();
+        let g = grads.get(w.as_tensor()).unwrap().clone();
+        opt.step(&grads, lr).unwrap();
+        ema.update(&list).unwrap();
+        // The composed formulas, as AdamW::step and Ema::update write them.
+        let bc1 = 1.0 - cfg.beta1.powi(k);
+        let bc2_sqrt = (1.0 - cfg.beta2.powi(k)).sqrt();
+        m = (m.affine(cfg.beta1, 0.0).unwrap() + g.affine(1.0 - cfg.beta1, 0.0).unwrap()).unwrap();
+        v = (v.affine(cfg.beta2, 0.0).unwrap()
+            + g.sqr().unwrap().affine(1.0 - cfg.beta2, 0.0).unwrap())
+        .unwrap();
+        let denom = v.sqrt().unwrap().affine(1.0 / bc2_sqrt, cfg.eps).unwrap();
+        let upd = m.div(&denom).unwrap().affine(lr / bc1, 0.0).unwrap();
+        theta = (theta.affine(1.0 - lr * cfg.weight_decay, 0.0).unwrap() - upd).unwrap();
+        avg = if d == 0.0 {
+            theta.copy().unwrap()
+        } else {
+            (avg.affine(d, 0.0).unwrap() + theta.affine(1.0 - d, 0.0).unwrap()).unwrap()
+        };
+        let same = |a: &Tensor, b: &Tensor| {
+            let a: Vec<f32> = a.flatten_all().unwrap().to_vec1().unwrap();
+            let b: Vec<f32> = b.flatten_all().unwrap().to_vec1().unwrap();
+            a == b
+        };
+        assert!(same(w.as_tensor(), &theta), "step {k}: parameters");
+        let state = opt.state_tensors();
+        assert!(
+            same(&state[0].1, &m) && same(&state[1].1, &v),
+            "step {k}: moments"
+        );
+        assert!(same(&ema.weights()[0].1, &avg), "step {k}: EMA");
+    }
+}

@@ -6,7 +6,7 @@
 
 use std::collections::BTreeMap;
 
-use candle_core::{backprop::GradStore, Tensor, Var};
+use candle_core::{backprop::GradStore, CpuStorage, Storage, Tensor, Var};
 use serde::{Deserialize, Serialize};
 
 use crate::error::{PolicyError, Result};
@@ -89,10 +89,30 @@ impl AdamW {
         let k = self.step as i32;
         let bc1 = 1.0 - c.beta1.powi(k);
         let bc2_sqrt = (1.0 - c.beta2.powi(k)).sqrt();
+        let coeffs = AdamWCoeffs {
+            beta1: c.beta1 as f32,
+            one_minus_beta1: (1.0 - c.beta1) as f32,
+            beta2: c.beta2 as f32,
+            one_minus_beta2: (1.0 - c.beta2) as f32,
+            decay: (1.0 - lr * c.weight_decay) as f32,
+            inv_bc2_sqrt: (1.0 / bc2_sqrt) as f32,
+            eps: c.eps as f32,
+            step_size: (lr / bc1) as f32,
+        };
         for (i, (_, p)) in self.params.iter().enumerate() {
             let Some(g) = grads.get(p.as_tensor()) else {
                 continue;
             };
+            // (Side by side over the parameters with rayon was no faster: the pass is bound by
+            // memory, not arithmetic.)
+            if let Some((theta, m, v)) =
+                fused_adamw_cpu(p.as_tensor(), g, &self.m[i], &self.v[i], &coeffs)?
+            {
+                p.set(&theta)?;
+                self.m[i] = m;
+                self.v[i] = v;
+                continue;
+            }
             let m = self.m[i]
                 .affine(c.beta1, 0.0)?
                 .add(&g.affine(1.0 - c.beta1, 0.0)?)?;
@@ -134,6 +154,105 @@ impl AdamW {
         }
         self.step = step;
         Ok(())
+    }
+}
+
+/// One AdamW step's scalars, in f32 as candle's `affine` applies them.
+struct AdamWCoeffs {
+    beta1: f32,
+    one_minus_beta1: f32,
+    beta2: f32,
+    one_minus_beta2: f32,
+    decay: f32,
+    inv_bc2_sqrt: f32,
+    eps: f32,
+    step_size: f32,
+}
+
+/// The contiguous `f32` values of a CPU tensor, passed to `f`; `None` (without calling `f`)
+/// for any other tensor.
+fn with_cpu_f32<R>(t: &Tensor, f: impl FnOnce(&[f32]) -> R) -> Option<R> {
+    let (storage, layout) = t.storage_and_layout();
+    let (Storage::Cpu(CpuStorage::F32(v)), Some((a, b))) = (&*storage, layout.contiguous_offsets())
+    else {
+        return None;
+    };
+    Some(f(&v[a..b]))
+}
+
+/// The AdamW update of one parameter in one pass over its values, when the parameter, its
+/// gradient and its moments are contiguous `f32` CPU tensors (else `None`): the same f32
+/// operations, in the same order, as the composed tensor ops of [`AdamW::step`] (so the
+/// result is bit for bit theirs), without their ten intermediate tensors.
+fn fused_adamw_cpu(
+    theta: &Tensor,
+    g: &Tensor,
+    m: &Tensor,
+    v: &Tensor,
+    k: &AdamWCoeffs,
+) -> Result<Option<(Tensor, Tensor, Tensor)>> {
+    let shape = theta.shape();
+    if g.shape() != shape || m.shape() != shape || v.shape() != shape {
+        return Ok(None);
+    }
+    let out = with_cpu_f32(theta, |th| {
+        with_cpu_f32(g, |g| {
+            with_cpu_f32(m, |m| {
+                with_cpu_f32(v, |v| {
+                    // Three zipped loops rather than one: each vectorizes.
+                    let m2: Vec<f32> = m
+                        .iter()
+                        .zip(g)
+                        .map(|(&m, &g)| m * k.beta1 + g * k.one_minus_beta1)
+                        .collect();
+                    let v2: Vec<f32> = v
+                        .iter()
+                        .zip(g)
+                        .map(|(&v, &g)| v * k.beta2 + (g * g) * k.one_minus_beta2)
+                        .collect();
+                    let th2: Vec<f32> = th
+                        .iter()
+                        .zip(&m2)
+                        .zip(&v2)
+                        .map(|((&th, &m), &v)| {
+                            let denom = v.sqrt() * k.inv_bc2_sqrt + k.eps;
+                            th * k.decay - (m / denom) * k.step_size
+                        })
+                        .collect();
+                    (th2, m2, v2)
+                })
+            })
+        })
+    });
+    let Some(Some(Some(Some((th2, m2, v2))))) = out else {
+        return Ok(None);
+    };
+    let dev = theta.device();
+    Ok(Some((
+        Tensor::from_vec(th2, shape, dev)?,
+        Tensor::from_vec(m2, shape, dev)?,
+        Tensor::from_vec(v2, shape, dev)?,
+    )))
+}
+
+/// `w·d + p·(1 − d)` in one pass when both are contiguous `f32` CPU tensors of one shape
+/// (else `None`): bit for bit the composed `affine`s and `add` of [`Ema::update`].
+fn fused_ema_cpu(w: &Tensor, p: &Tensor, d: f64) -> Result<Option<Tensor>> {
+    if w.shape() != p.shape() {
+        return Ok(None);
+    }
+    let (d, e) = (d as f32, (1.0 - d) as f32);
+    let out = with_cpu_f32(w, |w| {
+        with_cpu_f32(p, |p| {
+            w.iter()
+                .zip(p)
+                .map(|(&w, &p)| w * d + p * e)
+                .collect::<Vec<f32>>()
+        })
+    });
+    match out {
+        Some(Some(values)) => Ok(Some(Tensor::from_vec(values, w.shape(), w.device())?)),
+        _ => Ok(None),
     }
 }
 
@@ -263,6 +382,8 @@ impl Ema {
             // Detached, so the average does not hold the chain of all earlier averages.
             *w = if d == 0.0 {
                 p.as_tensor().copy()?.detach()
+            } else if let Some(avg) = fused_ema_cpu(w, p.as_tensor(), d)? {
+                avg
             } else {
                 w.affine(d, 0.0)?
                     .add(&p.as_tensor().affine(1.0 - d, 0.0)?)?

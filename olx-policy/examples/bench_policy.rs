@@ -1,7 +1,7 @@
 //! Speed of the Diffusion Policy U-Nets in candle, against the same networks in PyTorch.
 //!
 //! Prints, for the laptop `[64, 128, 256]` and paper `[256, 512, 1024]` FiLM U-Nets (low-dim
-//! conditioning, horizon 16): the training step time (forward + ε-MSE + backward + AdamW step,
+//! conditioning, horizon 16): the training step time (forward + ε-MSE + backward + olx's AdamW step,
 //! batch 64) and the DDIM-10 inference latency (10 network evaluations + the DDIM arithmetic) at
 //! batch 1 and batch 50. Medians of `--rounds` runs after one warm-up.
 //!
@@ -28,9 +28,10 @@
 //! refills) against what it replaces, a prediction whose actions are discarded.
 
 use candle_core::{DType, Device, Result, Tensor};
-use candle_nn::{AdamW, Optimizer, ParamsAdamW, VarBuilder, VarMap};
+use candle_nn::{VarBuilder, VarMap};
 use olx_policy::autocast::with_autocast;
 use olx_policy::nn::SharedRng;
+use olx_policy::train::optim::{AdamW, AdamWConfig};
 use olx_policy::unet::{ConditionalUnet1d, UnetCond, UnetConfig, UnetKind};
 use std::time::Instant;
 
@@ -134,14 +135,23 @@ fn bench_in(case: &Case, rounds: usize, dev: &Device, low: Option<DType>) -> Res
     };
     let map = VarMap::new();
     let net = ConditionalUnet1d::new(&cfg, VarBuilder::from_varmap(&map, DType::F32, &dev))?;
-    let params = ParamsAdamW {
+    // olx's own AdamW (what its trainer steps with), at Diffusion Policy's settings.
+    let params = AdamWConfig {
         lr: 1e-4,
         beta1: 0.95,
         beta2: 0.999,
         eps: 1e-8,
         weight_decay: 1e-6,
     };
-    let mut opt = AdamW::new(map.all_vars(), params)?;
+    let vars = map
+        .data()
+        .lock()
+        .map_err(|_| candle_core::Error::Msg("variable map lock poisoned".into()))?
+        .clone()
+        .into_iter()
+        .collect();
+    let err = |e: olx_policy::error::PolicyError| candle_core::Error::Msg(e.to_string());
+    let mut opt = AdamW::new(vars, params).map_err(err)?;
     let acp = alphas_cumprod();
     let rng = SharedRng::new(0);
     let da = case.action_dim;
@@ -163,7 +173,7 @@ fn bench_in(case: &Case, rounds: usize, dev: &Device, low: Option<DType>) -> Res
         let t = Tensor::from_vec(ts, TRAIN_BATCH, &dev)?;
         let pred = net.forward(&noisy, &t, UnetCond::Global(&cond), true, &rng)?;
         let loss = (pred - &noise)?.sqr()?.mean_all()?;
-        opt.backward_step(&loss)
+        opt.step(&loss.backward()?, 1e-4).map_err(err)
     })?;
     let mut out = [train, 0.0, 0.0];
     // Inference runs as a loaded policy's does (`checkpoint::load_frozen_model`): on the

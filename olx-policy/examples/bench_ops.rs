@@ -8,6 +8,9 @@
 //! of `--rounds` runs after one warm-up. The ops:
 //! - `conv1d k5`: `olx_policy::nn::Conv1d` `C → C`, kernel 5, padding 2 (an unfold and one
 //!   matmul, `(B, T, C)` layout) — PyTorch's `nn.Conv1d` on `(B, C, T)`;
+//! - `weight matrix k5`: that convolution's `(C, C, 5)` weight as its product's `(5C, C)` matrix
+//!   (`olx_policy::nn::conv1d::weight_matrix`, rebuilt at every training step), against
+//!   candle's `permute` + `reshape` (no PyTorch twin);
 //! - `matmul (conv's)`: that convolution's product alone, `(B·T, 5C) × (5C, C)`, with both
 //!   gradients — `torch.mm`;
 //! - `group_norm 8`: `olx_policy::nn::GroupNorm` (8 groups, affine) — `nn.GroupNorm`;
@@ -26,6 +29,7 @@
 
 use candle_core::{DType, Device, Result, Tensor, Var};
 use candle_nn::{VarBuilder, VarMap};
+use olx_policy::nn::conv1d::weight_matrix;
 use olx_policy::nn::{gelu, mish, mish_composed, Conv1d, GroupNorm};
 use olx_policy::train::optim::{AdamW, AdamWConfig, Ema, EmaConfig};
 use std::collections::BTreeMap;
@@ -91,6 +95,17 @@ fn level_rows(c: usize, t: usize, rounds: usize) -> Result<Vec<Row>> {
             baseline: None,
         },
     ];
+    // The convolution's weight as its product's matrix (rebuilt at every training step).
+    let wv = Var::from_tensor(conv.weight())?;
+    rows.push(Row {
+        op: "weight matrix k5",
+        shape: shape.clone(),
+        ms: time_fwd_bwd(&weight_matrix, &wv, rounds)?,
+        baseline: Some((
+            "permute + reshape",
+            time_fwd_bwd(&|w| w.permute((2, 1, 0))?.reshape((5 * c, c)), &wv, rounds)?,
+        )),
+    });
     // The convolution's product alone, with the gradient of its weight matrix too.
     let cols = input((1, BATCH * t, 5 * c))?;
     let wm = Var::from_tensor(&(Tensor::randn(0f32, 1.0, (5 * c, c), &dev)? * 0.05)?)?;

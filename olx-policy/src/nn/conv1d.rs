@@ -22,7 +22,7 @@
 //! ```
 
 use super::prepared::Prepared;
-use candle_core::{Result, Tensor};
+use candle_core::{CpuStorage, CustomOp1, DType, Layout, Result, Shape, Tensor};
 use candle_nn::{Init, VarBuilder};
 
 /// Gathers the receptive fields of a channels-last sequence.
@@ -58,6 +58,114 @@ pub fn unfold1d(x: &Tensor, k: usize, stride: usize, padding: usize) -> Result<T
     }
     let idx = Tensor::from_vec(idx, t_out * k, x.device())?;
     x.index_select(&idx, 1)?.reshape((b, t_out, k * c))
+}
+
+/// The convolution weight `(O, C, k)` as the product's `(k·C, O)` matrix (row `j·C + c` holds
+/// `w[·, c, j]`), i.e. `permute(2, 1, 0)` then `reshape`. On the CPU (f32/f64) one blocked pass
+/// each way (the backward is the inverse transpose, a contiguous gradient); elsewhere candle's
+/// strided copy. Errors if `weight` is not 3-D.
+pub fn weight_matrix(weight: &Tensor) -> Result<Tensor> {
+    let (o, c, k) = weight.dims3()?;
+    if weight.device().is_cpu() && matches!(weight.dtype(), DType::F32 | DType::F64) {
+        return weight.contiguous()?.apply_op1(WeightMatrixOp { o, c, k });
+    }
+    weight.permute((2, 1, 0))?.reshape((k * c, o))
+}
+
+/// `(O, C, k)` → `(k·C, O)` ([`weight_matrix`]).
+struct WeightMatrixOp {
+    o: usize,
+    c: usize,
+    k: usize,
+}
+
+/// Its backward: `(k·C, O)` → `(O, C, k)`.
+struct WeightMatrixBwdOp {
+    o: usize,
+    c: usize,
+    k: usize,
+}
+
+/// Output channels per block of the transposes: the block's rows of both layouts stay in
+/// cache while the channels advance.
+const TRANSPOSE_BLOCK: usize = 16;
+
+/// `to_matrix`: `w (O, C, k)` → `(k·C, O)`; otherwise the inverse, `(k·C, O)` → `(O, C, k)`.
+fn transpose_weight<E: Copy + Default>(
+    src: &[E],
+    o: usize,
+    c: usize,
+    k: usize,
+    to_matrix: bool,
+) -> Vec<E> {
+    let mut out = vec![E::default(); o * c * k];
+    for o0 in (0..o).step_by(TRANSPOSE_BLOCK) {
+        for ci in 0..c {
+            for oi in o0..(o0 + TRANSPOSE_BLOCK).min(o) {
+                let kernel = (oi * c + ci) * k;
+                for j in 0..k {
+                    let row = (j * c + ci) * o + oi;
+                    if to_matrix {
+                        out[row] = src[kernel + j];
+                    } else {
+                        out[kernel + j] = src[row];
+                    }
+                }
+            }
+        }
+    }
+    out
+}
+
+fn transpose_storage(
+    name: &str,
+    s: &CpuStorage,
+    l: &Layout,
+    (o, c, k): (usize, usize, usize),
+    to_matrix: bool,
+) -> Result<CpuStorage> {
+    let Some((a, b)) = l.contiguous_offsets() else {
+        candle_core::bail!("{name}: input must be contiguous");
+    };
+    if b - a != o * c * k {
+        candle_core::bail!("{name}: {} elements, expected {o}·{c}·{k}", b - a);
+    }
+    Ok(match s {
+        CpuStorage::F32(v) => CpuStorage::F32(transpose_weight(&v[a..b], o, c, k, to_matrix)),
+        CpuStorage::F64(v) => CpuStorage::F64(transpose_weight(&v[a..b], o, c, k, to_matrix)),
+        _ => candle_core::bail!("{name}: only f32 and f64 are supported"),
+    })
+}
+
+impl CustomOp1 for WeightMatrixOp {
+    fn name(&self) -> &'static str {
+        "olx-conv-weight-matrix"
+    }
+
+    fn cpu_fwd(&self, s: &CpuStorage, l: &Layout) -> Result<(CpuStorage, Shape)> {
+        let out = transpose_storage(self.name(), s, l, (self.o, self.c, self.k), true)?;
+        Ok((out, Shape::from((self.k * self.c, self.o))))
+    }
+
+    fn bwd(&self, _arg: &Tensor, _res: &Tensor, grad_res: &Tensor) -> Result<Option<Tensor>> {
+        let back = WeightMatrixBwdOp {
+            o: self.o,
+            c: self.c,
+            k: self.k,
+        };
+        Ok(Some(grad_res.contiguous()?.apply_op1_no_bwd(&back)?))
+    }
+}
+
+impl CustomOp1 for WeightMatrixBwdOp {
+    fn name(&self) -> &'static str {
+        "olx-conv-weight-matrix-bwd"
+    }
+
+    fn cpu_fwd(&self, s: &CpuStorage, l: &Layout) -> Result<(CpuStorage, Shape)> {
+        let out = transpose_storage(self.name(), s, l, (self.o, self.c, self.k), false)?;
+        Ok((out, Shape::from((self.o, self.c, self.k))))
+    }
 }
 
 /// PyTorch's default initialization bound for a layer with `fan_in` inputs: `1/√fan_in`.
@@ -138,9 +246,9 @@ impl Conv1d {
         let cols = unfold1d(x, k, self.stride, self.padding)?;
         let t_out = cols.dim(1)?;
         // (O, C, k) -> (k, C, O) -> (k·C, O): row j·C + c matches unfold's column j·C + c.
-        let w = self.matrix.get_or_make(&[&self.weight], || {
-            self.weight.permute((2, 1, 0))?.reshape((k * c, o))
-        })?;
+        let w = self
+            .matrix
+            .get_or_make(&[&self.weight], || weight_matrix(&self.weight))?;
         let y = crate::autocast::matmul(&cols.reshape((b * t_out, k * c))?, &w)?;
         let y = match &self.bias {
             Some(bias) => super::bias::add_bias(&y, bias)?,
@@ -186,6 +294,34 @@ mod tests {
             }
         }
         out
+    }
+
+    #[test]
+    fn the_weight_matrix_and_its_gradient_are_the_permuted_ones() -> Result<()> {
+        for (o, c, k) in [(7, 3, 5), (40, 33, 3), (1, 1, 1)] {
+            let w = test_tensor(&[o, c, k], 0.7)?.to_dtype(DType::F32)?;
+            let v = candle_core::Var::from_tensor(&w)?;
+            let ours = weight_matrix(v.as_tensor())?;
+            let theirs = v.as_tensor().permute((2, 1, 0))?.reshape((k * c, o))?;
+            let same = |a: &Tensor, b: &Tensor| -> Result<bool> {
+                Ok(a.flatten_all()?.to_vec1::<f32>()? == b.flatten_all()?.to_vec1::<f32>()?)
+            };
+            assert!(same(&ours, &theirs)?, "{o}x{c}x{k}: matrix");
+            let r = test_tensor(&[k * c, o], 1.9)?.to_dtype(DType::F32)?;
+            let grad = |m: &Tensor| -> Result<Tensor> {
+                Ok((m * &r)?
+                    .sum_all()?
+                    .backward()?
+                    .get(v.as_tensor())
+                    .unwrap()
+                    .clone())
+            };
+            assert!(
+                same(&grad(&ours)?, &grad(&theirs)?)?,
+                "{o}x{c}x{k}: gradient"
+            );
+        }
+        Ok(())
     }
 
     #[test]

@@ -25,6 +25,9 @@
 //! olx import-lerobot --set src=lerobot/m --set out=demos/m_back.zarr
 //! ```
 
+// The subcommands' doc comments are also their `--help` text, where `[train]` names a TOML
+// table and `<N>` a placeholder, not a link or an HTML tag.
+#![allow(rustdoc::broken_intra_doc_links, rustdoc::invalid_html_tags)]
 use crate::dagger::{run_dagger, DaggerConfig};
 use crate::demos::{generate_demos, DemosConfig};
 use crate::eval::{PolicyEntry, SweepConfig};

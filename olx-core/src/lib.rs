@@ -4,7 +4,7 @@
 //! - [`control`]: OSC and differential IK as Clarabel QPs, the gripper PID.
 //! - `render` (feature `render`): offscreen RGB and depth rendering.
 //! - [`dataset`]: episode stores in the diffusion_policy Zarr layout, samplers, normalizers.
-//! - [`env`]: the environment API (specs, observations, steps, snapshots) every scene implements.
+//! - [`env`](mod@env): the environment API (specs, observations, steps, snapshots) every scene implements.
 //! - [`stats`]: success rates with Wilson confidence intervals.
 
 pub mod control;

@@ -4,7 +4,8 @@
 //! candle's `gelu_erf` forward is one pass too, but its backward is eight tensor ops (square,
 //! negate, divide, exp, scale, multiply, erf, add), each a full pass with its own allocation.
 //! Here the derivative `Φ(x) + x φ(x)` is one pass, and f32 tensors use a branch-free `erf` and
-//! `exp` ([`super::elementwise`]) that vectorize (within 4e-7 of libm's). Any shape in, same shape out.
+//! `exp` that vectorize (the erf within 4e-7 of libm's, the exp within 4 ulp). Any shape in, same
+//! shape out.
 
 use super::elementwise::{exp_f32, map_cpu, Scalar};
 use candle_core::{CpuStorage, CustomOp1, Layout, Result, Shape, Tensor};

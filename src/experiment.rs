@@ -8,9 +8,10 @@
 //!   (`demos/<task>_<expert>.zarr`); an arm with fewer trains on the first of them
 //!   (`max_train_episodes`). A store made with other settings is regenerated.
 //! - **training**: `runs/<arm>/`, finished when `runs/<arm>/train.json` (the run's report,
-//!   written last) exists and its last checkpoint was trained with the settings asked for now
-//!   (the same network, training settings and inputs: a changed `train.steps`, say, trains the
-//!   arm anew). An unfinished run continues from its last checkpoint when that
+//!   written last) exists and its last checkpoint was not trained with other settings than
+//!   asked for now (the same network, training settings and inputs: a changed `train.steps`,
+//!   say, trains the arm anew; a finished run whose checkpoints were deleted stands, with its
+//!   points). An unfinished run continues from its last checkpoint when that
 //!   was written with the same settings (and ends as the uninterrupted run would have,
 //!   [`crate::training::TrainJobConfig::resume`]); otherwise it starts over, and so does
 //!   every run of a store made anew with other content (a store made again with the same
@@ -613,14 +614,12 @@ fn same_sweep(done: &SweepConfig, want: &SweepConfig) -> bool {
 }
 
 /// Whether the run in `tc.out` was trained with `tc`'s network, training settings, inputs and
-/// demo content, as its last checkpoint records them (false without one).
-fn trained_as(tc: &TrainJobConfig, id: &str) -> Result<bool, ExperimentError> {
-    crate::training::resumable_run(tc)
-        .map(|latest| latest.is_some())
-        .map_err(|source| ExperimentError::Train {
-            arm: id.to_string(),
-            source: Box::new(source),
-        })
+/// demo content, as its last checkpoint records them; `None` without a readable checkpoint.
+fn trained_as(tc: &TrainJobConfig, id: &str) -> Result<Option<bool>, ExperimentError> {
+    crate::training::checkpoint_matches(tc).map_err(|source| ExperimentError::Train {
+        arm: id.to_string(),
+        source: Box::new(source),
+    })
 }
 
 /// The first finished run of arm `id` among `cfg.reuse_runs_from` that `tc` would continue
@@ -823,8 +822,9 @@ pub fn run_experiment(cfg: &ExperimentConfig) -> Result<ExperimentReport, Experi
                 }
                 true
             };
-            // …and was trained with the settings asked for now (its last checkpoint says so).
-            let same_settings = same_data && trained_as(&tc, &id)?;
+            // …and was not trained with other settings than asked for now, as far as its last
+            // checkpoint says (a run whose checkpoints were deleted keeps its points).
+            let same_settings = same_data && trained_as(&tc, &id)? != Some(false);
             if same_settings {
                 reports.insert(id, r);
                 continue;
@@ -848,7 +848,7 @@ pub fn run_experiment(cfg: &ExperimentConfig) -> Result<ExperimentReport, Experi
         }
         // An interrupted run of these settings continues; any other old run of the arm, and
         // its sweep points, go.
-        let resumable = !fresh.contains(&a.store_name()) && trained_as(&tc, &id)?;
+        let resumable = !fresh.contains(&a.store_name()) && trained_as(&tc, &id)? == Some(true);
         let points = cfg.out.join("points").join(&id);
         let stale: &[&PathBuf] = if resumable {
             &[&points]

@@ -301,6 +301,16 @@ pub fn resumable_run(cfg: &TrainJobConfig) -> Result<Option<PathBuf>, TrainJobEr
     job.resumable(cfg)
 }
 
+/// Whether the last checkpoint in `cfg.out` was written by a run of this same config (the
+/// same network, training settings, dataset hash and keys, as [`resumable_run`] checks):
+/// `Some(true)` or `Some(false)`, or `None` when `cfg.out` holds no readable checkpoint (a
+/// run whose checkpoints were deleted cannot say what it was trained with).
+///
+/// Errors: those of [`train_policy`] before training starts.
+pub fn checkpoint_matches(cfg: &TrainJobConfig) -> Result<Option<bool>, TrainJobError> {
+    Prepared::new(cfg)?.matches(cfg)
+}
+
 /// A training job's sources and configs, as [`train_policy`] builds them.
 struct Prepared {
     train: SequenceSource,
@@ -361,6 +371,13 @@ impl Prepared {
 
     fn resumable(&self, cfg: &TrainJobConfig) -> Result<Option<PathBuf>, TrainJobError> {
         let latest = cfg.out.join("checkpoints").join(LATEST);
+        Ok((self.matches(cfg)? == Some(true)).then_some(latest))
+    }
+
+    /// Whether `<out>/checkpoints/latest` was written by a run of this config; `None` when
+    /// there is no readable checkpoint there.
+    fn matches(&self, cfg: &TrainJobConfig) -> Result<Option<bool>, TrainJobError> {
+        let latest = cfg.out.join("checkpoints").join(LATEST);
         let Ok(meta) = olx_policy::checkpoint::read_meta::<NetConfig>(&latest) else {
             return Ok(None);
         };
@@ -369,11 +386,12 @@ impl Prepared {
             Some(init) => olx_policy::checkpoint::read_meta::<NetConfig>(init)?.model,
             None => self.net.clone(),
         };
-        let same = meta.model == model
-            && meta.train == self.tc
-            && meta.dataset_hash == self.train.dataset_hash()
-            && meta.inputs == self.train.source_keys();
-        Ok(same.then_some(latest))
+        Ok(Some(
+            meta.model == model
+                && meta.train == self.tc
+                && meta.dataset_hash == self.train.dataset_hash()
+                && meta.inputs == self.train.source_keys(),
+        ))
     }
 }
 

@@ -137,6 +137,15 @@ fn a_grid_runs_once_and_resumes_only_what_is_missing() {
     let back = run_experiment(&longer).unwrap();
     assert_eq!((back.trained.len(), back.swept.len()), (2, 4));
     assert!(run_experiment(&longer).unwrap().trained.is_empty());
+    // A finished run whose checkpoints were deleted cannot say what it was trained with: it
+    // stands with its points (its tables are rebuilt from them), nothing is trained or swept.
+    let kept = dir
+        .path()
+        .join("runs/pusht-m_markovian_d2_to2_s0/checkpoints");
+    std::fs::remove_dir_all(&kept).unwrap();
+    let tables = run_experiment(&longer).unwrap();
+    assert_eq!((tables.trained.len(), tables.swept.len()), (0, 0));
+    assert_eq!(tables.arms, back.arms);
 
     // Demos made again with the same content (as in a fresh clone) keep the finished runs and
     // their points; demos of other content make every policy of that store, and its points, new.

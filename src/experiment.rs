@@ -792,6 +792,15 @@ pub fn run_experiment(cfg: &ExperimentConfig) -> Result<ExperimentReport, Experi
             ..cfg.train.clone()
         };
         tc.obs_keys = Some(tc.obs_keys_for(a.expert));
+        // What the arm's last checkpoint says of its settings, read at most once.
+        let checkpoint = std::cell::OnceCell::new();
+        let trained_with_these = || -> Result<Option<bool>, ExperimentError> {
+            if let Some(&known) = checkpoint.get() {
+                return Ok(known);
+            }
+            let known = trained_as(&tc, &id)?;
+            Ok(*checkpoint.get_or_init(|| known))
+        };
         let done = run.join("train.json");
         if let Some(mut r) = std::fs::read(&done)
             .ok()
@@ -824,7 +833,7 @@ pub fn run_experiment(cfg: &ExperimentConfig) -> Result<ExperimentReport, Experi
             };
             // …and was not trained with other settings than asked for now, as far as its last
             // checkpoint says (a run whose checkpoints were deleted keeps its points).
-            let same_settings = same_data && trained_as(&tc, &id)? != Some(false);
+            let same_settings = same_data && trained_with_these()? != Some(false);
             if same_settings {
                 reports.insert(id, r);
                 continue;
@@ -848,7 +857,7 @@ pub fn run_experiment(cfg: &ExperimentConfig) -> Result<ExperimentReport, Experi
         }
         // An interrupted run of these settings continues; any other old run of the arm, and
         // its sweep points, go.
-        let resumable = !fresh.contains(&a.store_name()) && trained_as(&tc, &id)? == Some(true);
+        let resumable = !fresh.contains(&a.store_name()) && trained_with_these()? == Some(true);
         let points = cfg.out.join("points").join(&id);
         let stale: &[&PathBuf] = if resumable {
             &[&points]

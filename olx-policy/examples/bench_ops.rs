@@ -35,6 +35,8 @@ use olx_policy::train::optim::{AdamW, AdamWConfig, Ema, EmaConfig};
 use std::collections::BTreeMap;
 use std::time::Instant;
 
+mod torch_twin;
+
 #[global_allocator]
 static GLOBAL: mimalloc::MiMalloc = mimalloc::MiMalloc;
 
@@ -141,52 +143,25 @@ fn torch_results(
     rounds: usize,
     quick: bool,
 ) -> Option<BTreeMap<(String, String), f64>> {
-    // Built from the root package or from olx-policy (whose manifest sits one level down).
-    let root = std::path::Path::new(env!("CARGO_MANIFEST_DIR"));
-    let script = [
-        root.join("bench/torch_ops.py"),
-        root.join("../bench/torch_ops.py"),
-    ]
-    .into_iter()
-    .find(|p| p.exists())
-    .unwrap_or_else(|| root.join("bench/torch_ops.py"));
-    let mut cmd = std::process::Command::new(python);
-    cmd.arg(script)
-        .args(["--threads", "2", "--rounds"])
-        .arg(rounds.to_string());
+    let mut args: Vec<String> = ["--threads", "2", "--rounds"].map(String::from).to_vec();
+    args.push(rounds.to_string());
     if quick {
-        cmd.arg("--quick");
+        args.push("--quick".into());
     }
-    let out = match cmd.output() {
-        Ok(o) if o.status.success() => o,
-        Ok(o) => {
-            eprintln!(
-                "torch_ops.py failed: {}",
-                String::from_utf8_lossy(&o.stderr)
-            );
-            return None;
-        }
-        Err(e) => {
-            eprintln!("cannot run {python}: {e}");
-            return None;
-        }
-    };
-    let mut res = BTreeMap::new();
-    for line in String::from_utf8_lossy(&out.stdout).lines() {
-        // RESULT <op>|<shape>|<ms>
-        if let Some(rest) = line.strip_prefix("RESULT ") {
-            let f: Vec<&str> = rest.split('|').collect();
-            if let [op, shape, ms] = f[..] {
-                res.insert(
+    // RESULT <op>|<shape>|<ms>
+    let results = torch_twin::run(python, "torch_ops.py", &args)?;
+    Some(
+        results
+            .iter()
+            .filter_map(|r| match r.split('|').collect::<Vec<_>>()[..] {
+                [op, shape, ms] => Some((
                     (op.to_string(), shape.to_string()),
                     ms.parse().unwrap_or(f64::NAN),
-                );
-            }
-        } else {
-            println!("[torch] {line}");
-        }
-    }
-    Some(res)
+                )),
+                _ => None,
+            })
+            .collect(),
+    )
 }
 
 /// Median milliseconds of one AdamW step plus one EMA update over `n_params` parameters in

@@ -35,6 +35,8 @@ use olx_policy::train::optim::{AdamW, AdamWConfig};
 use olx_policy::unet::{ConditionalUnet1d, UnetCond, UnetConfig, UnetKind};
 use std::time::Instant;
 
+mod torch_twin;
+
 #[global_allocator]
 static GLOBAL: mimalloc::MiMalloc = mimalloc::MiMalloc;
 
@@ -212,56 +214,27 @@ fn torch_results(
     device: &str,
     bf16: bool,
 ) -> Option<Vec<(String, [f64; 3])>> {
-    // Built from the root package or from olx-policy (whose manifest sits one level down).
-    let root = std::path::Path::new(env!("CARGO_MANIFEST_DIR"));
-    let script = [
-        root.join("bench/torch_reference.py"),
-        root.join("../bench/torch_reference.py"),
-    ]
-    .into_iter()
-    .find(|p| p.exists())
-    .unwrap_or_else(|| root.join("bench/torch_reference.py"));
-    let mut cmd = std::process::Command::new(python);
-    cmd.arg(script)
-        .arg("--threads")
-        .arg("2")
-        .arg("--rounds")
-        .arg(rounds.to_string());
+    let mut args: Vec<String> = ["--threads", "2", "--rounds"].map(String::from).to_vec();
+    args.push(rounds.to_string());
     if quick {
-        cmd.arg("--quick");
+        args.push("--quick".into());
     }
-    cmd.arg("--device").arg(device);
+    args.extend(["--device".to_string(), device.to_string()]);
     if bf16 {
-        cmd.arg("--bf16");
+        args.push("--bf16".into());
     }
-    let out = match cmd.output() {
-        Ok(o) if o.status.success() => o,
-        Ok(o) => {
-            eprintln!(
-                "torch reference failed: {}",
-                String::from_utf8_lossy(&o.stderr)
-            );
-            return None;
-        }
-        Err(e) => {
-            eprintln!("cannot run {python}: {e}");
-            return None;
-        }
-    };
-    let text = String::from_utf8_lossy(&out.stdout);
-    let mut res = Vec::new();
-    for line in text.lines() {
-        if let Some(rest) = line.strip_prefix("RESULT ") {
-            let f: Vec<&str> = rest.split_whitespace().collect();
-            if f.len() == 4 {
-                let p = |s: &str| s.parse::<f64>().unwrap_or(f64::NAN);
-                res.push((f[0].to_string(), [p(f[1]), p(f[2]), p(f[3])]));
-            }
-        } else {
-            println!("[torch] {line}");
-        }
-    }
-    Some(res)
+    // RESULT <network> <train ms> <DDIM b1 ms> <DDIM b50 ms>
+    let results = torch_twin::run(python, "torch_reference.py", &args)?;
+    let p = |s: &str| s.parse::<f64>().unwrap_or(f64::NAN);
+    Some(
+        results
+            .iter()
+            .filter_map(|r| match r.split_whitespace().collect::<Vec<_>>()[..] {
+                [name, a, b, c] => Some((name.to_string(), [p(a), p(b), p(c)])),
+                _ => None,
+            })
+            .collect(),
+    )
 }
 
 /// The `--infer` mode (see the module doc).

@@ -5,14 +5,78 @@
 //! the threads candle's element-wise ops run on) with candle's thresholds, so a fused
 //! activation uses the cores an unfused one would have.
 
-use candle_core::{CpuStorage, Layout, Result, Shape};
+use candle_core::{CpuStorage, CustomOp1, DType, Layout, Result, Shape, Tensor};
+use std::marker::PhantomData;
 use std::sync::Mutex;
 
 /// A scalar function in both precisions (each computed in its own: an `f32` tensor never
 /// goes through `f64`). A trait rather than function pointers, so that the loop inlines it.
-pub(crate) trait Scalar {
+pub(crate) trait Scalar: 'static {
+    /// The op's name in candle (and in errors).
+    const NAME: &'static str;
     fn f32(x: f32) -> f32;
     fn f64(x: f64) -> f64;
+}
+
+/// `scalar!(Type, "name", f32_fn, f64_fn)`: a unit type whose [`Scalar`] is the two functions.
+macro_rules! scalar {
+    ($ty:ident, $name:literal, $f32:path, $f64:path) => {
+        struct $ty;
+
+        impl $crate::nn::elementwise::Scalar for $ty {
+            const NAME: &'static str = $name;
+            #[inline(always)]
+            fn f32(x: f32) -> f32 {
+                $f32(x)
+            }
+            #[inline(always)]
+            fn f64(x: f64) -> f64 {
+                $f64(x)
+            }
+        }
+    };
+}
+pub(crate) use scalar;
+
+/// An element-wise activation `F` as one CPU pass, with `grad · D(x)` as its backward (`D`
+/// its derivative, one more pass).
+struct Activation<F, D>(PhantomData<fn() -> (F, D)>);
+
+/// `D` alone, element-wise, with no backward of its own.
+struct Pointwise<D>(PhantomData<fn() -> D>);
+
+impl<F: Scalar, D: Scalar> CustomOp1 for Activation<F, D> {
+    fn name(&self) -> &'static str {
+        F::NAME
+    }
+
+    fn cpu_fwd(&self, s: &CpuStorage, l: &Layout) -> Result<(CpuStorage, Shape)> {
+        map_cpu::<F>(s, l)
+    }
+
+    fn bwd(&self, arg: &Tensor, _res: &Tensor, grad_res: &Tensor) -> Result<Option<Tensor>> {
+        let d = arg
+            .contiguous()?
+            .apply_op1_no_bwd(&Pointwise::<D>(PhantomData))?;
+        Ok(Some(grad_res.mul(&d)?))
+    }
+}
+
+impl<D: Scalar> CustomOp1 for Pointwise<D> {
+    fn name(&self) -> &'static str {
+        D::NAME
+    }
+
+    fn cpu_fwd(&self, s: &CpuStorage, l: &Layout) -> Result<(CpuStorage, Shape)> {
+        map_cpu::<D>(s, l)
+    }
+}
+
+/// The activation `F` with derivative `D` as one fused CPU op when `x` is an f32 or f64 CPU
+/// tensor; `None` otherwise (the caller composes it from candle ops).
+pub(crate) fn fused_activation<F: Scalar, D: Scalar>(x: &Tensor) -> Option<Result<Tensor>> {
+    let fusable = x.device().is_cpu() && matches!(x.dtype(), DType::F32 | DType::F64);
+    fusable.then(|| x.contiguous()?.apply_op1(Activation::<F, D>(PhantomData)))
 }
 
 /// `eʸ` in f32, branch-free so that a loop over it vectorizes (glibc's `expf` is a call per
@@ -86,12 +150,9 @@ fn map_slice<T: Copy + Default + Send + Sync>(src: &[T], f: impl Fn(T) -> T + Sy
 }
 
 /// Applies `F` to every element of `s` under layout `l`. Errors when the layout is not
-/// contiguous or the dtype is neither `f32` nor `f64`, naming `op`.
-pub(crate) fn map_cpu<F: Scalar>(
-    op: &'static str,
-    s: &CpuStorage,
-    l: &Layout,
-) -> Result<(CpuStorage, Shape)> {
+/// contiguous or the dtype is neither `f32` nor `f64`, naming `F`.
+pub(crate) fn map_cpu<F: Scalar>(s: &CpuStorage, l: &Layout) -> Result<(CpuStorage, Shape)> {
+    let op = F::NAME;
     let (start, end) = l
         .contiguous_offsets()
         .ok_or_else(|| candle_core::Error::msg(format!("{op}: input must be contiguous")))?;
@@ -110,6 +171,7 @@ mod tests {
     struct Square;
 
     impl Scalar for Square {
+        const NAME: &'static str = "square";
         fn f32(x: f32) -> f32 {
             x * x
         }
@@ -140,8 +202,7 @@ mod tests {
         let n = PARALLEL_FROM + 3 * CHUNK + 17;
         let v: Vec<f32> = (0..n + 5).map(|i| i as f32 * 0.5 - 3.0).collect();
         let l = Layout::contiguous_with_offset(n, 5);
-        let (CpuStorage::F32(out), shape) =
-            map_cpu::<Square>("square", &CpuStorage::F32(v.clone()), &l)?
+        let (CpuStorage::F32(out), shape) = map_cpu::<Square>(&CpuStorage::F32(v.clone()), &l)?
         else {
             panic!("f32 in, f32 out");
         };
@@ -154,13 +215,13 @@ mod tests {
             .build()
             .unwrap();
         let (CpuStorage::F32(alone), _) =
-            pool.install(|| map_cpu::<Square>("square", &CpuStorage::F32(v.clone()), &l))?
+            pool.install(|| map_cpu::<Square>(&CpuStorage::F32(v.clone()), &l))?
         else {
             panic!("f32 in, f32 out");
         };
         assert_eq!(alone, want);
         let small = Layout::contiguous(4);
-        assert!(map_cpu::<Square>("square", &CpuStorage::U8(vec![1; 4]), &small).is_err());
+        assert!(map_cpu::<Square>(&CpuStorage::U8(vec![1; 4]), &small).is_err());
         Ok(())
     }
 }

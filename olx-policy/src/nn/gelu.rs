@@ -7,8 +7,8 @@
 //! `exp` that vectorize (the erf within 4e-7 of libm's, the exp within 4 ulp). Any shape in, same
 //! shape out.
 
-use super::elementwise::{exp_f32, map_cpu, Scalar};
-use candle_core::{CpuStorage, CustomOp1, Layout, Result, Shape, Tensor};
+use super::elementwise::{exp_f32, fused_activation, scalar};
+use candle_core::{Result, Tensor};
 
 // f64 tensors: erf from libm (as candle's own gelu_erf uses). f32 tensors: the branch-free
 // approximations below, so that a loop over them vectorizes (libm's scalar `erff` was 90% of
@@ -71,62 +71,8 @@ fn gelu_grad_f64(x: f64) -> f64 {
     cdf + x * INV_SQRT_2PI_F64 * (-0.5 * x * x).exp()
 }
 
-struct Gelu;
-
-impl Scalar for Gelu {
-    #[inline(always)]
-    fn f32(x: f32) -> f32 {
-        gelu_f32(x)
-    }
-    #[inline(always)]
-    fn f64(x: f64) -> f64 {
-        gelu_f64(x)
-    }
-}
-
-struct GeluGrad;
-
-impl Scalar for GeluGrad {
-    #[inline(always)]
-    fn f32(x: f32) -> f32 {
-        gelu_grad_f32(x)
-    }
-    #[inline(always)]
-    fn f64(x: f64) -> f64 {
-        gelu_grad_f64(x)
-    }
-}
-
-/// GELU as one CPU pass, with its derivative as the backward.
-struct GeluOp;
-
-/// The derivative of GELU, element-wise (no backward of its own).
-struct GeluGradOp;
-
-impl CustomOp1 for GeluOp {
-    fn name(&self) -> &'static str {
-        "olx-gelu"
-    }
-
-    fn cpu_fwd(&self, s: &CpuStorage, l: &Layout) -> Result<(CpuStorage, Shape)> {
-        map_cpu::<Gelu>("olx-gelu", s, l)
-    }
-
-    fn bwd(&self, arg: &Tensor, _res: &Tensor, grad_res: &Tensor) -> Result<Option<Tensor>> {
-        let d = arg.contiguous()?.apply_op1_no_bwd(&GeluGradOp)?;
-        Ok(Some(grad_res.mul(&d)?))
-    }
-}
-
-impl CustomOp1 for GeluGradOp {
-    fn name(&self) -> &'static str {
-        "olx-gelu-grad"
-    }
-
-    fn cpu_fwd(&self, s: &CpuStorage, l: &Layout) -> Result<(CpuStorage, Shape)> {
-        map_cpu::<GeluGrad>("olx-gelu-grad", s, l)
-    }
-}
+scalar!(Gelu, "olx-gelu", gelu_f32, gelu_f64);
+scalar!(GeluGrad, "olx-gelu-grad", gelu_grad_f32, gelu_grad_f64);
 
 /// GELU (erf form), element-wise (see the module docs). On the CPU (f32/f64) one fused pass
 /// with a hand-written derivative; elsewhere (and for other dtypes) candle's `gelu_erf`, which
@@ -140,9 +86,8 @@ impl CustomOp1 for GeluGradOp {
 /// # Ok::<(), candle_core::Error>(())
 /// ```
 pub fn gelu(x: &Tensor) -> Result<Tensor> {
-    if x.device().is_cpu() && matches!(x.dtype(), candle_core::DType::F32 | candle_core::DType::F64)
-    {
-        return x.contiguous()?.apply_op1(GeluOp);
+    if let Some(y) = fused_activation::<Gelu, GeluGrad>(x) {
+        return y;
     }
     x.gelu_erf()
 }

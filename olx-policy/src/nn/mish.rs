@@ -4,8 +4,8 @@
 //! `softplus(x) = ln(1 + eˣ)` is evaluated as `max(x, 0) + ln(1 + e^{−|x|})`, which never
 //! overflows (candle's `ops::mish` gives NaN gradients above x ≈ 89). Any shape in, same shape out.
 
-use super::elementwise::{exp_f32, map_cpu, Scalar};
-use candle_core::{CpuStorage, CustomOp1, Layout, Result, Shape, Tensor};
+use super::elementwise::{exp_f32, fused_activation, scalar};
+use candle_core::{Result, Tensor};
 
 /// Above this input Mish equals `x` to double precision (and `eˣ` would overflow `f32` later).
 const LINEAR_ABOVE: f64 = 20.0;
@@ -51,62 +51,8 @@ macro_rules! mish_fns {
 mish_fns!(f32, exp_f32, mish_f32, mish_grad_f32);
 mish_fns!(f64, f64::exp, mish_f64, mish_grad_f64);
 
-struct Mish;
-
-impl Scalar for Mish {
-    #[inline(always)]
-    fn f32(x: f32) -> f32 {
-        mish_f32(x)
-    }
-    #[inline(always)]
-    fn f64(x: f64) -> f64 {
-        mish_f64(x)
-    }
-}
-
-struct MishGrad;
-
-impl Scalar for MishGrad {
-    #[inline(always)]
-    fn f32(x: f32) -> f32 {
-        mish_grad_f32(x)
-    }
-    #[inline(always)]
-    fn f64(x: f64) -> f64 {
-        mish_grad_f64(x)
-    }
-}
-
-/// Mish as one CPU pass, with its derivative as the backward.
-struct MishOp;
-
-/// The derivative of Mish, element-wise (no backward of its own).
-struct MishGradOp;
-
-impl CustomOp1 for MishOp {
-    fn name(&self) -> &'static str {
-        "olx-mish"
-    }
-
-    fn cpu_fwd(&self, s: &CpuStorage, l: &Layout) -> Result<(CpuStorage, Shape)> {
-        map_cpu::<Mish>("olx-mish", s, l)
-    }
-
-    fn bwd(&self, arg: &Tensor, _res: &Tensor, grad_res: &Tensor) -> Result<Option<Tensor>> {
-        let d = arg.contiguous()?.apply_op1_no_bwd(&MishGradOp)?;
-        Ok(Some(grad_res.mul(&d)?))
-    }
-}
-
-impl CustomOp1 for MishGradOp {
-    fn name(&self) -> &'static str {
-        "olx-mish-grad"
-    }
-
-    fn cpu_fwd(&self, s: &CpuStorage, l: &Layout) -> Result<(CpuStorage, Shape)> {
-        map_cpu::<MishGrad>("olx-mish-grad", s, l)
-    }
-}
+scalar!(Mish, "olx-mish", mish_f32, mish_f64);
+scalar!(MishGrad, "olx-mish-grad", mish_grad_f32, mish_grad_f64);
 
 /// Numerically stable softplus `ln(1 + eˣ)`, element-wise.
 pub fn softplus(x: &Tensor) -> Result<Tensor> {
@@ -117,9 +63,8 @@ pub fn softplus(x: &Tensor) -> Result<Tensor> {
 /// Mish, element-wise (see the module docs). On the CPU (f32/f64) one fused pass with a
 /// hand-written derivative; elsewhere composed of candle ops.
 pub fn mish(x: &Tensor) -> Result<Tensor> {
-    if x.device().is_cpu() && matches!(x.dtype(), candle_core::DType::F32 | candle_core::DType::F64)
-    {
-        return x.contiguous()?.apply_op1(MishOp);
+    if let Some(y) = fused_activation::<Mish, MishGrad>(x) {
+        return y;
     }
     mish_composed(x)
 }

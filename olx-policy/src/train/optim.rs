@@ -6,7 +6,7 @@
 
 use std::collections::BTreeMap;
 
-use candle_core::{backprop::GradStore, CpuStorage, Storage, Tensor, Var};
+use candle_core::{backprop::GradStore, CpuStorage, Storage, StorageRef, Tensor, Var};
 use serde::{Deserialize, Serialize};
 
 use crate::error::{PolicyError, Result};
@@ -169,15 +169,29 @@ struct AdamWCoeffs {
     step_size: f32,
 }
 
-/// The contiguous `f32` values of a CPU tensor, passed to `f`; `None` (without calling `f`)
-/// for any other tensor.
-fn with_cpu_f32<R>(t: &Tensor, f: impl FnOnce(&[f32]) -> R) -> Option<R> {
-    let (storage, layout) = t.storage_and_layout();
-    let (Storage::Cpu(CpuStorage::F32(v)), Some((a, b))) = (&*storage, layout.contiguous_offsets())
-    else {
-        return None;
-    };
-    Some(f(&v[a..b]))
+/// The contiguous `f32` values of a CPU tensor, held under its storage's read lock.
+struct CpuF32<'a> {
+    storage: StorageRef<'a>,
+    range: std::ops::Range<usize>,
+}
+
+impl CpuF32<'_> {
+    /// A view of `t`'s values, or `None` for any tensor but a contiguous `f32` CPU one.
+    fn of(t: &Tensor) -> Option<CpuF32<'_>> {
+        let (storage, layout) = t.storage_and_layout();
+        let (a, b) = layout.contiguous_offsets()?;
+        matches!(&*storage, Storage::Cpu(CpuStorage::F32(_))).then_some(CpuF32 {
+            storage,
+            range: a..b,
+        })
+    }
+
+    fn values(&self) -> &[f32] {
+        match &*self.storage {
+            Storage::Cpu(CpuStorage::F32(v)) => &v[self.range.clone()],
+            _ => unreachable!("CpuF32::of admits only f32 CPU storage"),
+        }
+    }
 }
 
 /// The AdamW update of one parameter in one pass over its values, when the parameter, its
@@ -195,38 +209,35 @@ fn fused_adamw_cpu(
     if g.shape() != shape || m.shape() != shape || v.shape() != shape {
         return Ok(None);
     }
-    let out = with_cpu_f32(theta, |th| {
-        with_cpu_f32(g, |g| {
-            with_cpu_f32(m, |m| {
-                with_cpu_f32(v, |v| {
-                    // Three zipped loops rather than one: each vectorizes.
-                    let m2: Vec<f32> = m
-                        .iter()
-                        .zip(g)
-                        .map(|(&m, &g)| m * k.beta1 + g * k.one_minus_beta1)
-                        .collect();
-                    let v2: Vec<f32> = v
-                        .iter()
-                        .zip(g)
-                        .map(|(&v, &g)| v * k.beta2 + (g * g) * k.one_minus_beta2)
-                        .collect();
-                    let th2: Vec<f32> = th
-                        .iter()
-                        .zip(&m2)
-                        .zip(&v2)
-                        .map(|((&th, &m), &v)| {
-                            let denom = v.sqrt() * k.inv_bc2_sqrt + k.eps;
-                            th * k.decay - (m / denom) * k.step_size
-                        })
-                        .collect();
-                    (th2, m2, v2)
-                })
-            })
-        })
-    });
-    let Some(Some(Some(Some((th2, m2, v2))))) = out else {
+    let (Some(th), Some(g), Some(m), Some(v)) = (
+        CpuF32::of(theta),
+        CpuF32::of(g),
+        CpuF32::of(m),
+        CpuF32::of(v),
+    ) else {
         return Ok(None);
     };
+    let (th, g, m, v) = (th.values(), g.values(), m.values(), v.values());
+    // Three zipped loops rather than one: each vectorizes.
+    let m2: Vec<f32> = m
+        .iter()
+        .zip(g)
+        .map(|(&m, &g)| m * k.beta1 + g * k.one_minus_beta1)
+        .collect();
+    let v2: Vec<f32> = v
+        .iter()
+        .zip(g)
+        .map(|(&v, &g)| v * k.beta2 + (g * g) * k.one_minus_beta2)
+        .collect();
+    let th2: Vec<f32> = th
+        .iter()
+        .zip(&m2)
+        .zip(&v2)
+        .map(|((&th, &m), &v)| {
+            let denom = v.sqrt() * k.inv_bc2_sqrt + k.eps;
+            th * k.decay - (m / denom) * k.step_size
+        })
+        .collect();
     let dev = theta.device();
     Ok(Some((
         Tensor::from_vec(th2, shape, dev)?,
@@ -241,19 +252,17 @@ fn fused_ema_cpu(w: &Tensor, p: &Tensor, d: f64) -> Result<Option<Tensor>> {
     if w.shape() != p.shape() {
         return Ok(None);
     }
+    let (Some(wv), Some(pv)) = (CpuF32::of(w), CpuF32::of(p)) else {
+        return Ok(None);
+    };
     let (d, e) = (d as f32, (1.0 - d) as f32);
-    let out = with_cpu_f32(w, |w| {
-        with_cpu_f32(p, |p| {
-            w.iter()
-                .zip(p)
-                .map(|(&w, &p)| w * d + p * e)
-                .collect::<Vec<f32>>()
-        })
-    });
-    match out {
-        Some(Some(values)) => Ok(Some(Tensor::from_vec(values, w.shape(), w.device())?)),
-        _ => Ok(None),
-    }
+    let values: Vec<f32> = wv
+        .values()
+        .iter()
+        .zip(pv.values())
+        .map(|(&w, &p)| w * d + p * e)
+        .collect();
+    Ok(Some(Tensor::from_vec(values, w.shape(), w.device())?))
 }
 
 /// Scales all gradients of `params` so their global L2 norm is at most `max_norm`

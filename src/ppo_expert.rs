@@ -25,7 +25,6 @@ use olx_policy::error::PolicyError;
 use olx_policy::ppo::{evaluate_ppo, train_ppo, ActorCritic, PpoConfig, PpoIteration};
 use olx_tasks::pusht::PushT;
 use serde::{Deserialize, Serialize};
-use std::io::IsTerminal;
 use std::path::{Path, PathBuf};
 use std::sync::Arc;
 use std::time::Instant;
@@ -237,9 +236,6 @@ pub fn train_ppo_expert(cfg: &PpoJobConfig) -> Result<PpoJobReport, PpoJobError>
         ),
     };
     let started = Instant::now();
-    // Without a terminal (a log file, a batch job) the bar is hidden: a line a minute instead.
-    let log_lines = !std::io::stderr().is_terminal();
-    let mut last_line = 0.0;
     let on_iteration = |it: &PpoIteration| {
         if ppo.time_limit_s.is_some() {
             bar.set_position(it.elapsed_s as u64);
@@ -250,10 +246,6 @@ pub fn train_ppo_expert(cfg: &PpoJobConfig) -> Result<PpoJobReport, PpoJobError>
             "{} steps, success {:.2}, return {:.2}",
             it.steps, it.success_rate, it.mean_return
         );
-        if log_lines && it.elapsed_s - last_line >= 60.0 {
-            last_line = it.elapsed_s;
-            eprintln!("ppo {:>6.0} s: {msg}", it.elapsed_s);
-        }
         bar.set_message(msg);
     };
     let (agent, report) = pool.install(|| {

@@ -20,14 +20,13 @@
 //! ```
 
 use crate::catalog::{TaskName, UnknownKey};
-use indicatif::{MultiProgress, ProgressBar, ProgressDrawTarget, ProgressStyle};
+use indicatif::{MultiProgress, ProgressBar, ProgressStyle};
 use olx_core::dataset::{EpisodeStore, SamplerConfig, SplitConfig};
 use olx_policy::checkpoint::LATEST;
 use olx_policy::config::TrainConfig;
 use olx_policy::net::{NetConfig, ShortRange, UnetType};
 use olx_policy::train::{BatchSource, SequenceSource, SourceError, SourceKeys, Trainer};
 use serde::{Deserialize, Serialize};
-use std::io::IsTerminal;
 use std::path::{Path, PathBuf};
 use std::sync::atomic::{AtomicUsize, Ordering};
 use std::time::Instant;
@@ -469,54 +468,37 @@ pub fn train_policies_each(
     }
     let cores = std::thread::available_parallelism().map_or(1, |n| n.get());
     let at_once = at_once.unwrap_or(cores).clamp(1, jobs.len());
-    if at_once == 1 {
-        return jobs
-            .iter()
-            .enumerate()
-            .map(|(i, (_, tc))| {
-                let r = train_policy(tc);
-                on_done(i, &r);
-                r
-            })
-            .collect();
-    }
     let threads = (cores / at_once).max(1);
-    let multi = MultiProgress::with_draw_target(if std::io::stderr().is_terminal() {
-        ProgressDrawTarget::stderr()
-    } else {
-        ProgressDrawTarget::hidden()
-    });
+    // One line per run, added when the run starts (a log shows only the runs under way).
+    let multi = MultiProgress::with_draw_target(olx_core::progress::draw_target());
     let style = ProgressStyle::with_template(
         "{prefix:>14} {bar:30} {pos}/{len} steps {per_sec} | {msg} [{elapsed_precise}<{eta_precise}]",
     )
     .map(|s| s.progress_chars("=> "));
-    let bars: Vec<ProgressBar> = jobs
-        .iter()
-        .map(|(name, _)| {
-            let b = multi.add(ProgressBar::new(0));
-            if let Ok(style) = &style {
-                b.set_style(style.clone());
-            }
-            b.set_prefix(name.clone());
-            b
-        })
-        .collect();
+    let new_bar = |name: &str| {
+        let b = multi.add(ProgressBar::new(0));
+        if let Ok(style) = &style {
+            b.set_style(style.clone());
+        }
+        b.set_prefix(name.to_owned());
+        b
+    };
     let next = AtomicUsize::new(0);
     let done: Vec<Vec<(usize, Result<TrainJobReport, TrainJobError>)>> =
         std::thread::scope(|scope| {
             let handles: Vec<_> = (0..at_once)
                 .map(|_| {
-                    let (bars, next) = (&bars, &next);
+                    let (new_bar, next) = (&new_bar, &next);
                     scope.spawn(move || {
                         // Each run's matrix products stay on its own share of the cores.
                         let pool = rayon::ThreadPoolBuilder::new().num_threads(threads).build();
                         let mut out = Vec::new();
                         loop {
                             let i = next.fetch_add(1, Ordering::Relaxed);
-                            let Some((_, tc)) = jobs.get(i) else {
+                            let Some((name, tc)) = jobs.get(i) else {
                                 return out;
                             };
-                            let bar = Some(bars[i].clone());
+                            let bar = Some(new_bar(name));
                             let r = match &pool {
                                 Ok(pool) => pool.install(|| train(tc, bar)),
                                 Err(_) => train(tc, bar),

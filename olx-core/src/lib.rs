@@ -6,12 +6,14 @@
 //! - [`dataset`]: episode stores in the diffusion_policy Zarr layout, samplers, normalizers.
 //! - [`env`](mod@env): the environment API (specs, observations, steps, snapshots) every scene implements.
 //! - [`stats`]: success rates with Wilson confidence intervals.
+//! - [`progress`]: where progress bars draw (a terminal, or log lines in a batch job).
 
 pub mod control;
 pub mod dataset;
 pub mod env;
 pub mod fsio;
 pub mod mj;
+pub mod progress;
 #[cfg(feature = "render")]
 pub mod render;
 pub mod stats;

@@ -459,7 +459,8 @@ impl<C: ModelConfig> Trainer<C> {
             b.set_position(self.opt.step_count());
             b.clone()
         } else if self.cfg.progress {
-            let b = ProgressBar::new(total_steps);
+            let b =
+                ProgressBar::with_draw_target(Some(total_steps), olx_core::progress::draw_target());
             b.set_position(self.opt.step_count());
             if let Ok(style) = ProgressStyle::with_template(
                 "{bar:30} {pos}/{len} steps {per_sec} | {msg} [{elapsed_precise}<{eta_precise}]",

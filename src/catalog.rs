@@ -706,6 +706,53 @@ fn kitchen_model() -> Result<Arc<Model>, olx_core::mj::Error> {
     MODEL.get_or_init(kitchen::load_model).clone()
 }
 
+/// One injection of a non-Markovian expert, by its name in the task's injection config, or
+/// all of them: the values of an experiment's `grid.injections`
+/// (`crate::experiment::Grid::injections`), which trains one policy per injection switched
+/// on alone to see which of them a short-context policy cannot imitate.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Hash, PartialOrd, Ord, Serialize, Deserialize)]
+#[serde(rename_all = "snake_case")]
+pub enum Injection {
+    /// Every injection as configured (the non-Markovian expert itself).
+    All,
+    /// Episode-level offsets of the expert's waypoints or contact points.
+    LatentPlan,
+    /// Sticky transitions: a latent wait before the expert advances.
+    Sticky,
+    /// Latent-count alignment maneuvers.
+    Alignment,
+    /// Idle pauses.
+    Pauses,
+}
+
+impl Injection {
+    /// The injections that can be switched on alone (all but [`Injection::All`]).
+    pub const SWITCHES: [Injection; 4] = [
+        Injection::LatentPlan,
+        Injection::Sticky,
+        Injection::Alignment,
+        Injection::Pauses,
+    ];
+
+    /// The name used in configs, which is also the injection's table in the task's config
+    /// (`"latent_plan"`).
+    pub fn as_str(self) -> &'static str {
+        match self {
+            Self::All => "all",
+            Self::LatentPlan => "latent_plan",
+            Self::Sticky => "sticky",
+            Self::Alignment => "alignment",
+            Self::Pauses => "pauses",
+        }
+    }
+}
+
+impl fmt::Display for Injection {
+    fn fmt(&self, f: &mut fmt::Formatter<'_>) -> fmt::Result {
+        f.write_str(self.as_str())
+    }
+}
+
 impl Injections {
     /// The table of a typed injection config (e.g. a modified [`NonMarkovianConfig`]).
     /// Errors with [`ExpertConfigError::Parse`] if it does not serialize as a TOML table.
@@ -716,6 +763,71 @@ impl Injections {
                 task,
                 message: e.to_string(),
             })
+    }
+
+    /// The injections of `task`'s non-Markovian expert that have an on/off switch (a table
+    /// with an `enabled` key in its config), in [`Injection::SWITCHES`] order; empty for the
+    /// ARX-5 tasks, whose injections are probabilities. Errors as
+    /// [`ExpertName::make_with`] with the default injections (a Kitchen model that does not
+    /// load).
+    pub fn switchable(task: TaskName) -> Result<Vec<Injection>, ExpertConfigError> {
+        let config = ExpertName::NonMarkovian
+            .make_with(task, &Self::default())?
+            .config_json();
+        Ok(Injection::SWITCHES
+            .into_iter()
+            .filter(|i| config[i.as_str()]["enabled"].is_boolean())
+            .collect())
+    }
+
+    /// These injections with only `only` switched on and every other switchable one off
+    /// (each injection's other settings kept); [`Injection::All`] leaves them as they are.
+    /// Errors with [`ExpertConfigError::Parse`] when `task` has no such switch (naming the
+    /// ones it has) or the table gives an injection a value that is not a table.
+    ///
+    /// ```
+    /// use olx::catalog::{ExpertName, Injection, Injections, TaskName};
+    ///
+    /// let sticky = Injections::default().only(TaskName::PushTM, Injection::Sticky)?;
+    /// let expert = ExpertName::NonMarkovian.make_with(TaskName::PushTM, &sticky)?;
+    /// assert_eq!(expert.config_json()["sticky"]["enabled"], true);
+    /// assert_eq!(expert.config_json()["pauses"]["enabled"], false);
+    /// assert!(Injections::default().only(TaskName::Kitchen, Injection::Alignment).is_err());
+    /// # Ok::<(), Box<dyn std::error::Error>>(())
+    /// ```
+    pub fn only(&self, task: TaskName, only: Injection) -> Result<Self, ExpertConfigError> {
+        if only == Injection::All {
+            return Ok(self.clone());
+        }
+        let switches = Self::switchable(task)?;
+        if !switches.contains(&only) {
+            let names: Vec<&str> = switches.iter().map(|i| i.as_str()).collect();
+            return Err(ExpertConfigError::Parse {
+                task,
+                message: format!(
+                    "no injection `{only}` to switch on alone (its switchable injections: {})",
+                    if names.is_empty() {
+                        "none".to_owned()
+                    } else {
+                        names.join(", ")
+                    }
+                ),
+            });
+        }
+        let mut table = self.0.clone();
+        for s in switches {
+            let entry = table
+                .entry(s.as_str())
+                .or_insert_with(|| toml::Value::Table(toml::Table::new()));
+            let toml::Value::Table(t) = entry else {
+                return Err(ExpertConfigError::Parse {
+                    task,
+                    message: format!("`{s}` must be a table of that injection's settings"),
+                });
+            };
+            t.insert("enabled".into(), toml::Value::Boolean(s == only));
+        }
+        Ok(Self(table))
     }
 
     /// The table read as `task`'s injection config `T`. Errors with
@@ -1132,5 +1244,58 @@ mod tests {
                 println!("{task} {expert}: {labels:?}");
             }
         }
+    }
+
+    #[test]
+    fn each_switchable_injection_can_be_switched_on_alone() {
+        use Injection::*;
+        let want = [
+            (
+                TaskName::PushTM,
+                vec![LatentPlan, Sticky, Alignment, Pauses],
+            ),
+            (
+                TaskName::GearInsertion,
+                vec![LatentPlan, Sticky, Alignment, Pauses],
+            ),
+            (
+                TaskName::FurnitureOneLeg,
+                vec![LatentPlan, Sticky, Alignment],
+            ),
+            (TaskName::Kitchen, vec![Sticky, Pauses]),
+            (TaskName::SinglePillDispense, vec![]),
+        ];
+        // Settings other than the switches stay as written.
+        let pusht: Injections = toml::from_str("sticky = { probability = 0.5 }").unwrap();
+        for (task, switches) in want {
+            let base = if task == TaskName::PushTM {
+                pusht.clone()
+            } else {
+                Injections::default()
+            };
+            assert_eq!(Injections::switchable(task).unwrap(), switches, "{task}");
+            for &on in &switches {
+                let only = base.only(task, on).unwrap();
+                let expert = ExpertName::NonMarkovian.make_with(task, &only);
+                let config = expert.unwrap().config_json();
+                for &s in &switches {
+                    assert_eq!(config[s.as_str()]["enabled"], s == on, "{task} {on}: {s}");
+                }
+                if task == TaskName::PushTM {
+                    assert_eq!(config["sticky"]["probability"], 0.5);
+                }
+            }
+            assert_eq!(base.only(task, All).unwrap(), base);
+        }
+        let e = Injections::default()
+            .only(TaskName::FurnitureOneLeg, Pauses)
+            .unwrap_err();
+        assert!(
+            e.to_string().contains("latent_plan, sticky, alignment"),
+            "{e}"
+        );
+        let bad: Injections = toml::from_str("pauses = 3").unwrap();
+        let e = bad.only(TaskName::PushTM, Sticky).unwrap_err();
+        assert!(e.to_string().contains("`pauses` must be a table"), "{e}");
     }
 }

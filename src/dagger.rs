@@ -694,7 +694,10 @@ fn collect_corrections(
     failed.truncate(cfg.failures);
 
     // 2–3. Gate and correct each failure (in parallel, each on its own env and experts).
-    let injections = b.base.injections(task);
+    let injections = b
+        .base
+        .arm_injections(&b.arm)
+        .map_err(|e| err(e.to_string()))?;
     let spec = envs[0].spec().action.clone();
     let expert_env = || task.make_env_with(None, task.demo_max_steps(b.arm.expert));
     let outcomes: Vec<Result<Examined, String>> = failed

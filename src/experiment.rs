@@ -47,7 +47,7 @@
 //! # Ok::<(), Box<dyn std::error::Error>>(())
 //! ```
 
-use crate::catalog::{ExpertName, Injections, TaskName};
+use crate::catalog::{ExpertName, Injection, Injections, TaskName};
 use crate::demos::{generate_or_reuse_demos, DemosConfig, DemosError, DemosReport};
 use crate::eval::{PolicyEntry, SweepConfig, SweepSummary};
 use crate::evaluate::{run_sweep, SweepJobConfig, SweepJobError};
@@ -86,6 +86,13 @@ pub struct Grid {
     /// dimension) by `scale` (σ_u) and executes a `clean_fraction` (α) of the episodes
     /// without noise; `scale = 0` is the noise-free baseline.
     pub noise: Vec<NoiseLevel>,
+    /// The non-Markovian expert's injections, one arm each (default `[]`: no such dimension,
+    /// the expert runs with every injection as configured): `"all"` is that expert, and
+    /// `"latent_plan"`, `"sticky"`, `"alignment"` or `"pauses"` switches that injection on
+    /// alone and the task's other switchable ones off (each with its configured settings;
+    /// [`Injections::only`]). Markovian arms have no such dimension. E.g. the paper's
+    /// FurnitureSimOneLeg study of which injection restores the inverted U.
+    pub injections: Vec<Injection>,
 }
 
 /// One setting of the noise-injection dimension (the paper's σ_u and α; see [`Grid::noise`]).
@@ -131,6 +138,7 @@ impl Default for Grid {
             double_encoder: vec![false],
             seeds: vec![0],
             noise: Vec::new(),
+            injections: Vec::new(),
         }
     }
 }
@@ -178,6 +186,8 @@ pub struct Expectation {
     pub t_o: Option<usize>,
     /// Only with (or without) the double encoder.
     pub double_encoder: Option<bool>,
+    /// Only the non-Markovian arms of this injection (`"all"`: with every injection).
+    pub injection: Option<Injection>,
     /// The paper's curve shape.
     pub shape: Shape,
 }
@@ -264,15 +274,22 @@ pub struct Arm {
     /// The demos' noise-injection setting, when the grid has that dimension.
     #[serde(default)]
     pub noise: Option<NoiseLevel>,
+    /// The non-Markovian expert's injection, when the grid has that dimension (`None` for
+    /// other experts).
+    #[serde(default)]
+    pub injection: Option<Injection>,
 }
 
 impl Arm {
-    /// The arm's folder name: `<task>_<expert>_d<demos>_to<T_o>[_de][_n<σ_u>_a<α>]_s<seed>`.
+    /// The arm's folder name:
+    /// `<task>_<expert>[_only_<injection>]_d<demos>_to<T_o>[_de][_n<σ_u>_a<α>]_s<seed>` (the
+    /// arm of injection `all` is the expert's arm without that dimension).
     pub fn id(&self) -> String {
         format!(
-            "{}_{}_d{}_to{}{}{}_s{}",
+            "{}_{}{}_d{}_to{}{}{}_s{}",
             self.task,
             self.expert,
+            self.injection_suffix(),
             self.demos,
             self.t_o,
             if self.double_encoder { "_de" } else { "" },
@@ -281,14 +298,30 @@ impl Arm {
         )
     }
 
-    /// The name of the demo store this arm trains on: `<task>_<expert>[_n<σ_u>_a<α>]`.
+    /// The name of the demo store this arm trains on:
+    /// `<task>_<expert>[_only_<injection>][_n<σ_u>_a<α>]`.
     pub fn store_name(&self) -> String {
         format!(
-            "{}_{}{}",
+            "{}_{}{}{}",
             self.task,
             self.expert,
+            self.injection_suffix(),
             self.noise.map_or(String::new(), |n| n.suffix())
         )
+    }
+
+    /// `_only_<injection>` for one injection switched on alone, else nothing.
+    fn injection_suffix(&self) -> String {
+        match self.injection {
+            Some(i) if i != Injection::All => format!("_only_{i}"),
+            _ => String::new(),
+        }
+    }
+
+    /// The injections of the arm's expert: `Some(Injection::All)` for a non-Markovian arm
+    /// without the dimension, `None` for other experts.
+    fn injections_on(&self) -> Option<Injection> {
+        (self.expert == ExpertName::NonMarkovian).then(|| self.injection.unwrap_or(Injection::All))
     }
 
     /// The arm's name in tables and plots: the values of the grid's dimensions that vary,
@@ -313,6 +346,12 @@ impl Arm {
         if let (true, Some(n)) = (grid.noise.len() > 1, self.noise) {
             parts.push(format!("sigma_u={}, alpha={}", n.scale, n.clean_fraction));
         }
+        match self.injection {
+            _ if grid.injections.len() <= 1 => {}
+            Some(Injection::All) => parts.push("all injections".into()),
+            Some(i) => parts.push(format!("{i} only")),
+            None => {}
+        }
         if grid.seeds.len() > 1 {
             parts.push(format!("seed {}", self.seed));
         }
@@ -329,12 +368,13 @@ impl Arm {
             && e.demos.is_none_or(|d| d == self.demos)
             && e.t_o.is_none_or(|t| t == self.t_o)
             && e.double_encoder.is_none_or(|d| d == self.double_encoder)
+            && e.injection.is_none_or(|i| self.injections_on() == Some(i))
     }
 }
 
 impl ExperimentConfig {
-    /// Every arm, in the grid's order (task, expert, demos, `T_o`, double encoder, noise,
-    /// seed).
+    /// Every arm, in the grid's order (task, expert, injection, demos, `T_o`, double
+    /// encoder, noise, seed).
     pub fn arms(&self) -> Vec<Arm> {
         let g = &self.grid;
         let noises: Vec<Option<NoiseLevel>> = if g.noise.is_empty() {
@@ -342,9 +382,20 @@ impl ExperimentConfig {
         } else {
             g.noise.iter().copied().map(Some).collect()
         };
+        let injections = |expert: ExpertName| -> Vec<Option<Injection>> {
+            if expert == ExpertName::NonMarkovian && !g.injections.is_empty() {
+                g.injections.iter().copied().map(Some).collect()
+            } else {
+                vec![None]
+            }
+        };
         let mut out = Vec::new();
         for &task in &g.tasks {
-            for &expert in &g.experts {
+            for (expert, injection) in g
+                .experts
+                .iter()
+                .flat_map(|&x| injections(x).into_iter().map(move |i| (x, i)))
+            {
                 for &demos in &g.demos {
                     for &t_o in &g.t_o {
                         for &double_encoder in &g.double_encoder {
@@ -358,6 +409,7 @@ impl ExperimentConfig {
                                         double_encoder,
                                         seed,
                                         noise,
+                                        injection,
                                     });
                                 }
                             }
@@ -416,6 +468,22 @@ impl ExperimentConfig {
         if repeated(&g.noise) {
             return bad("grid.noise", "lists a setting twice".into());
         }
+        if repeated(&g.injections) {
+            return bad("grid.injections", "lists an injection twice".into());
+        }
+        if !g.injections.is_empty() && !g.experts.contains(&ExpertName::NonMarkovian) {
+            return bad(
+                "grid.injections",
+                "applies to the non_markovian expert, which grid.experts does not list".into(),
+            );
+        }
+        for &task in &g.tasks {
+            for &i in g.injections.iter().filter(|&&i| i != Injection::All) {
+                if let Err(e) = self.injections(task).only(task, i) {
+                    return bad("grid.injections", e.to_string());
+                }
+            }
+        }
         for n in &g.noise {
             if !(n.scale.is_finite() && n.scale >= 0.0) {
                 return bad(
@@ -444,6 +512,23 @@ impl ExperimentConfig {
             .get(task.as_str())
             .cloned()
             .unwrap_or_default()
+    }
+
+    /// The injections `arm`'s expert runs with: the task's `[non_markovian]` table, with only
+    /// the arm's injection switched on when the grid has that dimension. Errors with
+    /// [`ExperimentError::InvalidConfig`] where [`Injections::only`] does (which
+    /// [`ExperimentConfig::validate`] checks first).
+    pub fn arm_injections(&self, arm: &Arm) -> Result<Injections, ExperimentError> {
+        let base = self.injections(arm.task);
+        match arm.injection {
+            Some(i) => base
+                .only(arm.task, i)
+                .map_err(|e| ExperimentError::InvalidConfig {
+                    field: "grid.injections",
+                    reason: e.to_string(),
+                }),
+            None => Ok(base),
+        }
     }
 }
 
@@ -742,7 +827,7 @@ pub fn run_experiment(cfg: &ExperimentConfig) -> Result<ExperimentReport, Experi
                 Some(level) => level.execution_noise(cfg.noise.as_ref()),
                 None => cfg.noise.clone(),
             },
-            non_markovian: cfg.injections(task),
+            non_markovian: cfg.arm_injections(&a)?,
             ..DemosConfig::default()
         };
         let r = generate_or_reuse_demos(&dc).map_err(|source| ExperimentError::Demos {
@@ -1543,6 +1628,69 @@ mod tests {
             .insert("pusht".into(), Injections::default());
         let e = bad.validate().unwrap_err();
         assert!(e.to_string().contains("pusht"), "{e}");
+    }
+
+    #[test]
+    fn each_injection_alone_is_a_non_markovian_arm_with_its_own_store() {
+        let mut cfg: ExperimentConfig = toml::from_str(
+            r#"
+            [grid]
+            injections = ["all", "sticky", "pauses"]
+            [non_markovian.pusht-m]
+            pauses = { enabled = false }
+            [[expect]]
+            injection = "sticky"
+            shape = "inverted_u"
+            "#,
+        )
+        .unwrap();
+        cfg.validate().unwrap();
+        let arms = cfg.arms();
+        let ids: Vec<String> = arms.iter().map(Arm::id).collect();
+        assert_eq!(
+            ids,
+            [
+                "pusht-m_markovian_d300_to2_s0",
+                "pusht-m_non_markovian_d300_to2_s0",
+                "pusht-m_non_markovian_only_sticky_d300_to2_s0",
+                "pusht-m_non_markovian_only_pauses_d300_to2_s0",
+            ]
+        );
+        assert_eq!(arms[2].store_name(), "pusht-m_non_markovian_only_sticky");
+        let labels: Vec<String> = arms.iter().map(|a| a.label(&cfg.grid)).collect();
+        assert_eq!(
+            labels,
+            [
+                "markovian",
+                "non_markovian, all injections",
+                "non_markovian, sticky only",
+                "non_markovian, pauses only"
+            ]
+        );
+        let on = |a: &Arm| {
+            let expert =
+                ExpertName::NonMarkovian.make_with(a.task, &cfg.arm_injections(a).unwrap());
+            let c = expert.unwrap().config_json();
+            ["latent_plan", "sticky", "alignment", "pauses"].map(|k| c[k]["enabled"] == true)
+        };
+        // "all" keeps the configured table (pauses off here); "pauses" switches it back on.
+        assert_eq!(on(&arms[1]), [true, true, true, false]);
+        assert_eq!(on(&arms[2]), [false, true, false, false]);
+        assert_eq!(on(&arms[3]), [false, false, false, true]);
+        let matching: Vec<bool> = arms.iter().map(|a| a.matches(&cfg.expect[0])).collect();
+        assert_eq!(matching, [false, false, true, false]);
+
+        cfg.grid.injections = vec![Injection::Sticky, Injection::Sticky];
+        let e = cfg.validate().unwrap_err();
+        assert!(e.to_string().contains("twice"), "{e}");
+        cfg.grid.injections = vec![Injection::Alignment];
+        cfg.grid.tasks = vec![TaskName::Kitchen];
+        let e = cfg.validate().unwrap_err();
+        assert!(e.to_string().contains("sticky, pauses"), "{e}");
+        cfg.grid.tasks = vec![TaskName::PushTM];
+        cfg.grid.experts = vec![ExpertName::Markovian];
+        let e = cfg.validate().unwrap_err();
+        assert!(e.to_string().contains("grid.experts"), "{e}");
     }
 
     #[test]

@@ -136,6 +136,10 @@ fn shipped_presets_are_valid_configs() {
                 );
             } else {
                 assert!(cfg["grid"]["tasks"].is_array(), "{}", path.display());
+                let cfg: olx::experiment::ExperimentConfig = toml::from_str(&out).unwrap();
+                if let Err(e) = cfg.validate() {
+                    panic!("{}: {e}", path.display());
+                }
             }
             experiments += 1;
         }

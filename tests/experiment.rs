@@ -31,6 +31,7 @@ fn toy(out: &Path) -> ExperimentConfig {
             demos: None,
             t_o: None,
             double_encoder: None,
+            injection: None,
             shape: Shape::Decreasing,
         }],
         ..ExperimentConfig::default()

@@ -7,7 +7,10 @@
 //! ```
 //! `PRESET` names a file of `configs/experiments/expert_markovianity/` without `.toml`:
 //! `laptop` (the default: Push-T (M), about half an hour on 2 cores) or `paper-<task>` for
-//! `pusht-m`, `gear-insertion`, `furniture-one-leg`, `kitchen` (the paper's sizes). `--set`
+//! `pusht-m`, `gear-insertion`, `furniture-one-leg`, `kitchen` (the paper's sizes), and
+//! `laptop-injections` / `paper-furniture-one-leg-injections`: one non-Markovian arm per
+//! injection switched on alone (`grid.injections`), to see which one a `T_o = 2` policy
+//! cannot imitate. `--set`
 //! overrides any key of the experiment config, e.g. `--set sweep.episodes=20`. The run writes
 //! its tables, plot and `RESULTS.md` into the preset's `out` folder and prints `RESULTS.md`;
 //! run it again after an interruption and it picks up where it stopped.

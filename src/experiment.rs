@@ -1,5 +1,6 @@
 //! Experiment grids: one config describes a whole experiment of the paper (task × expert ×
-//! demos × `T_o` × double encoder × training seed, each policy swept over `T_exec`), and
+//! demos × `T_o` × double encoder × training seed, optionally × demo noise × the
+//! non-Markovian expert's injections, each policy swept over `T_exec`), and
 //! [`run_experiment`] runs it, resuming after an interruption without redoing finished work.
 //!
 //! Every combination of the [`Grid`]'s lists is an *arm*: one trained policy. The stages, and

@@ -6,7 +6,9 @@
 //! cargo run --release --example context_length -- [PRESET] [--set KEY=VALUE ...]
 //! ```
 //! `PRESET` names a file of `configs/experiments/context_length/` without `.toml`: `laptop` (the
-//! default, Push-T (M) at laptop size) or `paper` (FurnitureSimOneLeg at the paper's sizes). The
+//! default, Push-T (M) at laptop size), `paper` (FurnitureSimOneLeg at the paper's sizes, 200
+//! and 1000 demos) or `paper-pusht-d`, `paper-gear-insertion`, `paper-kitchen` (the paper's
+//! ablation on the other scenes, each with the architecture the paper used there). The
 //! run writes its tables, plot and `RESULTS.md` into the preset's `out` folder, prints
 //! `RESULTS.md`, and resumes where it stopped when run again (see `olx::experiment`).
 

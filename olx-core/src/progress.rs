@@ -97,8 +97,8 @@ impl LogLines {
         Self::new(every, |line| eprintln!("{line}"))
     }
 
-    /// The indicatif draw target that draws through this (at most [`LOG_DRAW_HZ`] redraws a
-    /// second reach it).
+    /// The indicatif draw target that draws through this (at most one redraw a second
+    /// reaches it).
     pub fn into_target(self) -> ProgressDrawTarget {
         ProgressDrawTarget::term_like_with_hz(Box::new(self), LOG_DRAW_HZ)
     }

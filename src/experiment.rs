@@ -479,8 +479,9 @@ impl ExperimentConfig {
             );
         }
         for &task in &g.tasks {
-            for &i in g.injections.iter().filter(|&&i| i != Injection::All) {
-                if let Err(e) = self.injections(task).only(task, i) {
+            let base = self.injections(task);
+            for &i in &g.injections {
+                if let Err(e) = base.only(task, i) {
                     return bad("grid.injections", e.to_string());
                 }
             }

@@ -455,6 +455,17 @@ pub fn train_policies(
     train_policies_each(jobs, at_once, &|_, _| {})
 }
 
+/// A run's line in `multi`, styled and named before it joins, so that nothing is drawn for it
+/// until its trainer sets the length (no `0/0 steps` line while the run loads its data).
+fn run_bar(multi: &MultiProgress, style: Option<&ProgressStyle>, name: &str) -> ProgressBar {
+    let b = ProgressBar::with_draw_target(Some(0), indicatif::ProgressDrawTarget::hidden());
+    if let Some(style) = style {
+        b.set_style(style.clone());
+    }
+    b.set_prefix(name.to_owned());
+    multi.add(b)
+}
+
 /// [`train_policies`], calling `on_done(i, &result)` as soon as job `i` ends (on the thread
 /// that trained it), so that a caller can record each finished run before the slowest one
 /// ends: an interruption then loses only the runs still training.
@@ -475,14 +486,7 @@ pub fn train_policies_each(
         "{prefix:>14} {bar:30} {pos}/{len} steps {per_sec} | {msg} [{elapsed_precise}<{eta_precise}]",
     )
     .map(|s| s.progress_chars("=> "));
-    let new_bar = |name: &str| {
-        let b = multi.add(ProgressBar::new(0));
-        if let Ok(style) = &style {
-            b.set_style(style.clone());
-        }
-        b.set_prefix(name.to_owned());
-        b
-    };
+    let new_bar = |name: &str| run_bar(&multi, style.as_ref().ok(), name);
     let next = AtomicUsize::new(0);
     let done: Vec<Vec<(usize, Result<TrainJobReport, TrainJobError>)>> =
         std::thread::scope(|scope| {
@@ -538,6 +542,29 @@ pub fn ranked_checkpoints(root: &Path) -> Result<Vec<PathBuf>, olx_policy::error
 #[cfg(test)]
 mod tests {
     use super::*;
+
+    #[test]
+    fn a_run_line_is_drawn_only_once_its_length_is_set() {
+        use std::sync::{Arc, Mutex};
+        let lines = Arc::new(Mutex::new(Vec::<String>::new()));
+        let sink = lines.clone();
+        let log = olx_core::progress::LogLines::new(std::time::Duration::ZERO, move |l| {
+            sink.lock().unwrap().push(l.to_owned())
+        });
+        let multi = MultiProgress::with_draw_target(log.into_target());
+        let style = ProgressStyle::with_template("{prefix} {pos}/{len} steps").unwrap();
+        let bar = run_bar(&multi, Some(&style), "run-a");
+        assert!(
+            lines.lock().unwrap().is_empty(),
+            "{:?}",
+            lines.lock().unwrap()
+        );
+        bar.set_length(40);
+        bar.set_position(12);
+        let lines = lines.lock().unwrap();
+        assert!(lines.iter().any(|l| l == "run-a 12/40 steps"), "{lines:?}");
+        assert!(!lines.iter().any(|l| l.contains("0/0")), "{lines:?}");
+    }
 
     #[test]
     fn a_device_this_build_cannot_open_fails_before_the_dataset_is_read() {

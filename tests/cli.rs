@@ -148,7 +148,12 @@ fn shipped_presets_are_valid_configs() {
     // Stand-alone sweeps, e.g. re-checks of a finished experiment's checkpoints.
     for entry in std::fs::read_dir(dir.join("sweeps")).unwrap() {
         let path = entry.unwrap().path();
-        let (ok, out, err) = olx(&["sweep", "--print-config", "--config", path.to_str().unwrap()]);
+        let (ok, out, err) = olx(&[
+            "sweep",
+            "--print-config",
+            "--config",
+            path.to_str().unwrap(),
+        ]);
         assert!(ok, "{}: {err}", path.display());
         let cfg: toml::Table = toml::from_str(&out).unwrap();
         let policies = cfg["sweep"]["policies"].as_array().unwrap();

@@ -3,8 +3,10 @@
 //! with 95% Wilson intervals.
 //!
 //! ```text
-//! cargo run --release --example bimanual_table -- [PRESET] [--set KEY=VALUE ...]
+//! cargo run --release --example bimanual_table -- [PRESET] [--size] [--set KEY=VALUE ...]
 //! ```
+//! `--size` prints how much the preset runs (demos, training steps, sweep episodes) and how
+//! much of it its output folder already holds, and runs nothing.
 //! `PRESET` names a file of `configs/experiments/bimanual_table/` without `.toml`: `laptop`
 //! (the default: 100 demos per task, small low-dim policies) or `paper` (the paper's data
 //! sizes and network). The run writes its tables, plot and `RESULTS.md` into the preset's

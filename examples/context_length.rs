@@ -3,8 +3,10 @@
 //! over `T_exec`.
 //!
 //! ```text
-//! cargo run --release --example context_length -- [PRESET] [--set KEY=VALUE ...]
+//! cargo run --release --example context_length -- [PRESET] [--size] [--set KEY=VALUE ...]
 //! ```
+//! `--size` prints how much the preset runs (demos, training steps, sweep episodes) and how
+//! much of it its output folder already holds, and runs nothing.
 //! `PRESET` names a file of `configs/experiments/context_length/` without `.toml`: `laptop` (the
 //! default, Push-T (M) at laptop size), `paper` (FurnitureSimOneLeg at the paper's sizes, 200
 //! and 1000 demos) or `paper-pusht-d`, `paper-gear-insertion`, `paper-kitchen` (the paper's

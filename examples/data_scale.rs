@@ -2,8 +2,10 @@
 //! Markovian and non-Markovian scripted demos.
 //!
 //! ```text
-//! cargo run --release --example data_scale -- [PRESET] [--set KEY=VALUE ...]
+//! cargo run --release --example data_scale -- [PRESET] [--size] [--set KEY=VALUE ...]
 //! ```
+//! `--size` prints how much the preset runs (demos, training steps, sweep episodes) and how
+//! much of it its output folder already holds, and runs nothing.
 //! `PRESET` names a file of `configs/experiments/data_scale/` without `.toml`: `laptop` (the
 //! default, Push-T (M) at laptop size) or `paper` (FurnitureSimOneLeg at the paper's sizes). The
 //! run writes its tables, plot and `RESULTS.md` into the preset's `out` folder, prints

@@ -2,8 +2,10 @@
 //! and without the double encoder.
 //!
 //! ```text
-//! cargo run --release --example double_encoder -- [PRESET] [--set KEY=VALUE ...]
+//! cargo run --release --example double_encoder -- [PRESET] [--size] [--set KEY=VALUE ...]
 //! ```
+//! `--size` prints how much the preset runs (demos, training steps, sweep episodes) and how
+//! much of it its output folder already holds, and runs nothing.
 //! `PRESET` names a file of `configs/experiments/double_encoder/` without `.toml`: `laptop` (the
 //! default, Push-T (M) at laptop size) or `paper` (FurnitureSimOneLeg at the paper's sizes). The
 //! run writes its tables, plot and `RESULTS.md` into the preset's `out` folder, prints

@@ -3,8 +3,10 @@
 //! Demonstrations Exhibit Optimal Execution Horizon 1").
 //!
 //! ```text
-//! cargo run --release --example expert_markovianity -- [PRESET] [--set KEY=VALUE ...]
+//! cargo run --release --example expert_markovianity -- [PRESET] [--size] [--set KEY=VALUE ...]
 //! ```
+//! `--size` prints how much the preset runs (demos, training steps, sweep episodes) and how
+//! much of it its output folder already holds, and runs nothing.
 //! `PRESET` names a file of `configs/experiments/expert_markovianity/` without `.toml`:
 //! `laptop` (the default: Push-T (M), about half an hour on 2 cores) or `paper-<task>` for
 //! `pusht-m`, `gear-insertion`, `furniture-one-leg`, `kitchen` (the paper's sizes), and

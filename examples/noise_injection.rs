@@ -3,8 +3,10 @@
 //! expert action recorded, policies with `T_o = 1`.
 //!
 //! ```text
-//! cargo run --release --example noise_injection -- [PRESET] [--set KEY=VALUE ...]
+//! cargo run --release --example noise_injection -- [PRESET] [--size] [--set KEY=VALUE ...]
 //! ```
+//! `--size` prints how much the preset runs (demos, training steps, sweep episodes) and how
+//! much of it its output folder already holds, and runs nothing.
 //! `PRESET` names a file of `configs/experiments/noise_injection/` without `.toml`: `laptop`
 //! (the default, Push-T (M) at laptop size) or `paper` (FurnitureSimOneLeg at the paper's
 //! sizes, velocities removed from the robot state). The run writes its tables, plot and

@@ -155,8 +155,9 @@ pub enum Command {
     /// [{scale, clean_fraction}, ...]), demo_seed_base, [noise], [non_markovian.<task>],
     /// [train] (as `olx train`), train_jobs, max_checkpoints, [sweep] (as `olx sweep`'s),
     /// [[expect]] (task, expert, demos, t_o, double_encoder, shape = "decreasing" |
-    /// "inverted_u" | "increasing" | "flat").
-    Experiment(ConfigArgs),
+    /// "inverted_u" | "increasing" | "flat"). --size counts what it would run (demos,
+    /// training steps, sweep episodes, what the output folder already holds) and runs nothing.
+    Experiment(ExperimentArgs),
     /// Run HG-DAgger by rule on the arms of a base experiment: per arm and T_exec, rounds of
     /// failures, gating steps, expert corrections and fine-tuning; a rerun skips finished
     /// rounds.
@@ -303,6 +304,19 @@ pub struct ExportDpArgs {
     /// Export the raw training weights instead of the EMA (inference) weights.
     #[arg(long)]
     pub raw: bool,
+}
+
+/// Arguments of `olx experiment`.
+#[derive(Debug, Clone, Args)]
+pub struct ExperimentArgs {
+    /// The config layers.
+    #[command(flatten)]
+    pub config: ConfigArgs,
+    /// Print how much the experiment runs (arms, demos, training steps, sweep points and
+    /// episodes, upper bounds on environment steps and denoiser passes) and how much of it the
+    /// output folder holds, and exit without running anything.
+    #[arg(long, conflicts_with = "print_config")]
+    pub size: bool,
 }
 
 /// Arguments of `olx sweep`.
@@ -736,9 +750,13 @@ pub fn run(cli: Cli) -> Result<(), Box<dyn std::error::Error>> {
             );
         }
         Command::Experiment(a) => {
-            let Some(cfg) = job_config::<ExperimentConfig>(&a)? else {
+            let Some(cfg) = job_config::<ExperimentConfig>(&a.config)? else {
                 return Ok(());
             };
+            if a.size {
+                println!("{}", crate::experiment::size::experiment_size(&cfg)?);
+                return Ok(());
+            }
             let r = run_experiment(&cfg)?;
             print!("{}", results_markdown(&cfg, &r.arms));
             println!(

@@ -48,6 +48,8 @@
 //! # Ok::<(), Box<dyn std::error::Error>>(())
 //! ```
 
+pub mod size;
+
 use crate::catalog::{ExpertName, Injection, Injections, TaskName};
 use crate::demos::{generate_or_reuse_demos, DemosConfig, DemosError, DemosReport};
 use crate::eval::{PolicyEntry, SweepConfig, SweepSummary};
@@ -1441,17 +1443,24 @@ pub fn preset_args(
     Ok((path, sets))
 }
 
-/// The `main` of an experiment example: `[PRESET] [--set KEY=VALUE ...]` from `args` (the
-/// program's arguments without its name). Loads `PRESET.toml` (default `laptop`) from
+/// The `main` of an experiment example: `[PRESET] [--size] [--set KEY=VALUE ...]` from `args`
+/// (the program's arguments without its name). Loads `PRESET.toml` (default `laptop`) from
 /// [`preset_dir`]`(experiment)`, applies the overrides, runs it ([`run_experiment`]) and prints
-/// `RESULTS.md`. Errors name a missing preset (listing those there), a bad override or
-/// config, or the stage that failed.
+/// `RESULTS.md`. With `--size` it prints what the run would do instead
+/// ([`size::experiment_size`]), runs nothing and returns `None`. Errors name a missing preset
+/// (listing those there), a bad override or config, or the stage that failed.
 pub fn run_preset(
     experiment: &str,
     args: impl IntoIterator<Item = String>,
-) -> Result<ExperimentReport, Box<dyn std::error::Error>> {
+) -> Result<Option<ExperimentReport>, Box<dyn std::error::Error>> {
+    let (size_only, args): (Vec<String>, Vec<String>) =
+        args.into_iter().partition(|a| a == "--size");
     let (path, sets) = preset_args(experiment, args)?;
     let cfg: ExperimentConfig = crate::cli::resolve_config(Some(&path), &sets)?;
+    if !size_only.is_empty() {
+        println!("{}", size::experiment_size(&cfg)?);
+        return Ok(None);
+    }
     let report = run_experiment(&cfg)?;
     print!("{}", results_markdown(&cfg, &report.arms));
     eprintln!(
@@ -1459,7 +1468,7 @@ pub fn run_preset(
         report.total_s / 60.0,
         cfg.out.display()
     );
-    Ok(report)
+    Ok(Some(report))
 }
 
 #[cfg(test)]

@@ -91,6 +91,37 @@ fn bad_input_fails_with_a_message_naming_it() {
 }
 
 #[test]
+fn experiment_size_counts_a_paper_preset_without_running_it() {
+    let preset =
+        Path::new(env!("CARGO_MANIFEST_DIR")).join("configs/experiments/context_length/paper.toml");
+    let out = tempfile::tempdir().unwrap();
+    let (ok, text, err) = olx(&[
+        "experiment",
+        "--config",
+        preset.to_str().unwrap(),
+        "--set",
+        &format!("out=\"{}\"", out.path().join("paper").display()),
+        "--size",
+    ]);
+    assert!(ok, "{err}");
+    // 2 demo sizes x 6 context lengths, 200 000 steps each; 5 checkpoints x 10 T_exec x 500.
+    assert!(text.contains("12 arms"), "{text}");
+    assert!(
+        text.contains("= 2 400 000 steps (0 arms finished)"),
+        "{text}"
+    );
+    assert!(
+        text.contains("= 300 000 episodes (0 points finished)"),
+        "{text}"
+    );
+    assert!(
+        !out.path().join("paper").exists(),
+        "--size wrote {}",
+        out.path().display()
+    );
+}
+
+#[test]
 fn shipped_presets_are_valid_configs() {
     let dir = std::path::Path::new(env!("CARGO_MANIFEST_DIR")).join("configs");
     let mut seen = 0;

@@ -168,10 +168,13 @@ pub fn run_sweep(cfg: &SweepJobConfig) -> Result<SweepSummary, SweepJobError> {
     let task = cfg.task;
     let cache = sc.feature_cache;
     let device = sc.device.clone();
+    // The env's own time limit is the sweep's, so that a longer one than the task's is not
+    // cut at the task's.
+    let max_steps = sc.max_steps;
     Ok(sweep(
         &sc,
         &cfg.out,
-        |_| task.make_env(),
+        |_| task.make_env_with(None, max_steps),
         |_, ckpt| load_policy_on(task, Path::new(ckpt), &device).map(|p| p.feature_cache(cache)),
     )?)
 }
@@ -256,7 +259,7 @@ pub fn record_policy_gifs(
         .seeds
         .iter()
         .map(|_| {
-            task.make_env_with_images(Some(images.clone()))
+            task.make_env_with(Some(images.clone()), video.max_steps)
                 .map(RecordingEnv::new)
         })
         .collect::<Result<Vec<_>, _>>()

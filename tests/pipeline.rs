@@ -193,10 +193,26 @@ fn demos_train_sweep_end_to_end() {
             ..cfg.sweep.clone()
         },
         out: dir.path().join("bad"),
-        ..cfg
+        ..cfg.clone()
     };
     let e = run_sweep(&too_long).unwrap_err();
     assert!(e.to_string().contains('7'), "{e}");
+    // A time limit longer than the task's (Push-T (M): 200 steps) holds: the env is made with
+    // it, so a failing episode runs to it rather than to the task's.
+    let longer = SweepJobConfig {
+        sweep: SweepConfig {
+            t_exec: vec![6],
+            episodes: 1,
+            n_envs: 1,
+            max_steps: Some(230),
+            ..cfg.sweep.clone()
+        },
+        out: dir.path().join("longer"),
+        ..cfg
+    };
+    let s = run_sweep(&longer).unwrap();
+    let ep = &s.records[0];
+    assert_eq!((ep.success, ep.steps), (false, 230), "{ep:?}");
 
     // Rollout videos of the best checkpoint: one GIF per seed and T_exec, a frame per step.
     let video = VideoSettings {

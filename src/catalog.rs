@@ -209,6 +209,9 @@ impl Env for TaskEnv {
     fn restore(&mut self, state: &EnvState) -> Result<Observation, EnvError> {
         self.env_mut().restore(state)
     }
+    fn subtasks_done(&self) -> Option<usize> {
+        self.env().subtasks_done()
+    }
 }
 
 /// A low-dim dataset key and the observation field it holds.

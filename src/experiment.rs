@@ -24,7 +24,9 @@
 //! - **tables**: from every point's `episodes.csv`: `episodes.csv` (every episode, the policy
 //!   named after its arm), `success_horizon.csv` (n, successes, rate, 95% Wilson interval and
 //!   the checkpoint chosen per arm and `T_exec`: among the kept checkpoints, the one with the
-//!   highest success rate, as the paper selects), `success_horizon[_<task>].png/.svg`, and
+//!   highest success rate, as the paper selects), `subtasks.csv` for tasks made of subtasks
+//!   (Kitchen: the subtasks done, [`crate::report::subtask_table`]),
+//!   `success_horizon[_<task>].png/.svg`, and
 //!   `RESULTS.md`: each arm's curve shape against the paper's ([`Expectation`]).
 //!
 //! ```no_run
@@ -1123,6 +1125,12 @@ fn write_tables(
     let table = out.join("success_horizon.csv");
     write_success_horizon_csv(&table, &all).map_err(io_err(&table))?;
     files.push(table);
+    let subtasks = crate::report::subtask_table(&records);
+    if !subtasks.is_empty() {
+        let path = out.join("subtasks.csv");
+        crate::report::write_subtasks_csv(&path, &subtasks).map_err(io_err(&path))?;
+        files.push(path);
+    }
     for &task in &cfg.grid.tasks {
         let points: Vec<HorizonPoint> = results
             .iter()
@@ -1596,6 +1604,7 @@ mod tests {
             success,
             steps: 10,
             failure: None,
+            subtasks_done: None,
         };
         // T_exec 1 prefers epoch 5, T_exec 8 epoch 20 (the latest).
         let records = vec![

@@ -265,6 +265,7 @@ mod tests {
                         success: seed >= dist,
                         steps: 5,
                         failure: None,
+                        subtasks_done: None,
                     });
                 }
             }

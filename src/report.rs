@@ -5,16 +5,21 @@
 //! for each policy and `T_exec` the best checkpoint the way the paper's evaluation does: among the
 //! checkpoints with the most trials, the one with the highest success rate.
 //!
-//! Files other tools can read ([`write_episodes_csv`], [`write_success_horizon_csv`]):
-//! - `episodes.csv`: `policy,t_o,t_exec,checkpoint,seed,success,steps,failure`
+//! Files other tools can read ([`write_episodes_csv`], [`write_success_horizon_csv`],
+//! [`write_subtasks_csv`]):
+//! - `episodes.csv`: `policy,t_o,t_exec,checkpoint,seed,success,steps,failure`, and a last
+//!   column `subtasks_done` for tasks made of subtasks (Kitchen)
 //! - `success_horizon.csv`: `policy,t_o,t_exec,checkpoint,n,successes,rate,ci_low,ci_high`
+//! - `subtasks.csv`, for tasks made of subtasks: per policy, `T_o`, `T_exec` and checkpoint,
+//!   the mean number of subtasks done and how many episodes did at least 1, 2, … of them
+//!   (Diffusion Policy's p1–p4 on Kitchen)
 //!
 //! ```
 //! use olx::report::{success_horizon, EpisodeRecord};
 //!
 //! let ep = |t_exec, checkpoint: &str, seed, success| EpisodeRecord {
 //!     policy: "markovian".into(), t_o: 2, t_exec, checkpoint: checkpoint.into(),
-//!     seed, success, steps: 100, failure: None,
+//!     seed, success, steps: 100, failure: None, subtasks_done: None,
 //! };
 //! let records = vec![
 //!     ep(1, "epoch5", 0, true), ep(1, "epoch5", 1, false),
@@ -51,6 +56,10 @@ pub struct EpisodeRecord {
     pub steps: usize,
     /// Failure mode (`timeout`, `unstable`, …), `None` on success.
     pub failure: Option<String>,
+    /// Subtasks achieved by the episode's end, for tasks made of subtasks (Kitchen); `None`
+    /// otherwise.
+    #[serde(default)]
+    pub subtasks_done: Option<usize>,
 }
 
 /// Success of one policy at one `T_exec` with its best checkpoint.
@@ -108,13 +117,17 @@ pub fn success_horizon(records: &[EpisodeRecord]) -> Vec<HorizonPoint> {
         .collect()
 }
 
+/// The column of [`EpisodeRecord::subtasks_done`] in `episodes.csv`.
+const SUBTASKS_COLUMN: &str = "subtasks_done";
+
 /// Writes `records` as `episodes.csv` (header
-/// `policy,t_o,t_exec,checkpoint,seed,success,steps,failure`) atomically: a reader never sees a
-/// half-written file, and an existing file is replaced only once the new one is complete.
-/// Errors on I/O failure.
+/// `policy,t_o,t_exec,checkpoint,seed,success,steps,failure`, then `subtasks_done` when any
+/// record has it) atomically: a reader never sees a half-written file, and an existing file is
+/// replaced only once the new one is complete. Errors on I/O failure.
 pub fn write_episodes_csv(path: &Path, records: &[EpisodeRecord]) -> io::Result<()> {
+    let subtasks = records.iter().any(|r| r.subtasks_done.is_some());
     let mut w = csv::Writer::from_writer(Vec::new());
-    w.write_record([
+    let mut header = vec![
         "policy",
         "t_o",
         "t_exec",
@@ -123,26 +136,35 @@ pub fn write_episodes_csv(path: &Path, records: &[EpisodeRecord]) -> io::Result<
         "success",
         "steps",
         "failure",
-    ])?;
+    ];
+    if subtasks {
+        header.push(SUBTASKS_COLUMN);
+    }
+    w.write_record(&header)?;
     for r in records {
-        w.write_record([
-            r.policy.as_str(),
-            &r.t_o.to_string(),
-            &r.t_exec.to_string(),
-            &r.checkpoint,
-            &r.seed.to_string(),
-            if r.success { "true" } else { "false" },
-            &r.steps.to_string(),
-            r.failure.as_deref().unwrap_or(""),
-        ])?;
+        let mut row = vec![
+            r.policy.clone(),
+            r.t_o.to_string(),
+            r.t_exec.to_string(),
+            r.checkpoint.clone(),
+            r.seed.to_string(),
+            r.success.to_string(),
+            r.steps.to_string(),
+            r.failure.clone().unwrap_or_default(),
+        ];
+        if subtasks {
+            row.push(r.subtasks_done.map_or(String::new(), |n| n.to_string()));
+        }
+        w.write_record(&row)?;
     }
     write_atomic(path, &w.into_inner().map_err(|e| e.into_error())?)
 }
 
-/// Reads an `episodes.csv` written by [`write_episodes_csv`]; errors name the line that does not
-/// parse.
+/// Reads an `episodes.csv` written by [`write_episodes_csv`] (with or without the
+/// `subtasks_done` column); errors name the line that does not parse.
 pub fn read_episodes_csv(path: &Path) -> io::Result<Vec<EpisodeRecord>> {
     let mut r = csv::Reader::from_path(path)?;
+    let subtasks_at = r.headers()?.iter().position(|h| h == SUBTASKS_COLUMN);
     let mut out = Vec::new();
     for (i, row) in r.records().enumerate() {
         let row = row?;
@@ -164,6 +186,14 @@ pub fn read_episodes_csv(path: &Path) -> io::Result<Vec<EpisodeRecord>> {
             failure: Some(field(7)?)
                 .filter(|s| !s.is_empty())
                 .map(str::to_string),
+            subtasks_done: match subtasks_at {
+                Some(j) => Some(field(j)?)
+                    .filter(|s| !s.is_empty())
+                    .map(str::parse)
+                    .transpose()
+                    .map_err(|_| bad(SUBTASKS_COLUMN))?,
+                None => None,
+            },
         });
     }
     Ok(out)
@@ -198,6 +228,108 @@ pub fn write_success_horizon_csv(path: &Path, points: &[HorizonPoint]) -> io::Re
         ])?;
     }
     write_atomic(path, &w.into_inner().map_err(|e| e.into_error())?)
+}
+
+/// Partial success of one policy, `T_o`, `T_exec` and checkpoint on a task made of subtasks.
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+pub struct SubtaskPoint {
+    /// Policy name.
+    pub policy: String,
+    /// Observation context length `T_o`.
+    pub t_o: usize,
+    /// Execution horizon.
+    pub t_exec: usize,
+    /// The checkpoint evaluated.
+    pub checkpoint: String,
+    /// Episodes with a subtask count.
+    pub n: u64,
+    /// Mean subtasks done per episode.
+    pub mean: f64,
+    /// `at_least[k - 1]`: episodes that did at least `k` subtasks, for `k` = 1 up to the most
+    /// any episode of the table did.
+    pub at_least: Vec<u64>,
+}
+
+/// Groups the records that have [`EpisodeRecord::subtasks_done`] by policy, `T_o`, `T_exec` and
+/// checkpoint (sorted so); empty when none has it. Every point counts the same `k` range.
+pub fn subtask_table(records: &[EpisodeRecord]) -> Vec<SubtaskPoint> {
+    let most = records.iter().filter_map(|r| r.subtasks_done).max();
+    let Some(most) = most else {
+        return Vec::new();
+    };
+    let mut groups: BTreeMap<(&str, usize, usize, &str), Vec<usize>> = BTreeMap::new();
+    for r in records {
+        if let Some(n) = r.subtasks_done {
+            groups
+                .entry((&r.policy, r.t_o, r.t_exec, &r.checkpoint))
+                .or_default()
+                .push(n);
+        }
+    }
+    groups
+        .into_iter()
+        .map(|((policy, t_o, t_exec, checkpoint), done)| SubtaskPoint {
+            policy: policy.to_string(),
+            t_o,
+            t_exec,
+            checkpoint: checkpoint.to_string(),
+            n: done.len() as u64,
+            mean: done.iter().sum::<usize>() as f64 / done.len() as f64,
+            at_least: (1..=most)
+                .map(|k| done.iter().filter(|&&d| d >= k).count() as u64)
+                .collect(),
+        })
+        .collect()
+}
+
+/// Writes [`subtask_table`] as CSV (header `policy,t_o,t_exec,checkpoint,n,mean,at_least_1,…`)
+/// atomically. Errors on I/O failure.
+pub fn write_subtasks_csv(path: &Path, points: &[SubtaskPoint]) -> io::Result<()> {
+    let most = points.iter().map(|p| p.at_least.len()).max().unwrap_or(0);
+    let mut w = csv::Writer::from_writer(Vec::new());
+    let mut header: Vec<String> = ["policy", "t_o", "t_exec", "checkpoint", "n", "mean"]
+        .map(String::from)
+        .to_vec();
+    header.extend((1..=most).map(|k| format!("at_least_{k}")));
+    w.write_record(&header)?;
+    for p in points {
+        let mut row = vec![
+            p.policy.clone(),
+            p.t_o.to_string(),
+            p.t_exec.to_string(),
+            p.checkpoint.clone(),
+            p.n.to_string(),
+            format!("{:.3}", p.mean),
+        ];
+        row.extend((0..most).map(|k| p.at_least.get(k).copied().unwrap_or(0).to_string()));
+        w.write_record(&row)?;
+    }
+    write_atomic(path, &w.into_inner().map_err(|e| e.into_error())?)
+}
+
+/// Formats [`subtask_table`] for a terminal: a line per point with the mean and the episodes
+/// that did at least 1, 2, … subtasks.
+pub fn format_subtask_table(points: &[SubtaskPoint]) -> String {
+    let most = points.iter().map(|p| p.at_least.len()).max().unwrap_or(0);
+    let ks: Vec<String> = (1..=most).map(|k| format!("≥{k}")).collect();
+    let mut out = format!(
+        "subtasks done: policy (T_o), T_exec, checkpoint: mean; episodes with {} of n\n",
+        ks.join(" ")
+    );
+    for p in points {
+        let counts: Vec<String> = p.at_least.iter().map(u64::to_string).collect();
+        out.push_str(&format!(
+            "{} ({}), {}, {}: {:.2}; {} of {}\n",
+            p.policy,
+            p.t_o,
+            p.t_exec,
+            p.checkpoint,
+            p.mean,
+            counts.join(" "),
+            p.n
+        ));
+    }
+    out
 }
 
 /// Formats the success-horizon table for a terminal: one row per policy, one column per `T_exec`.
@@ -262,6 +394,7 @@ mod tests {
             success,
             steps: 10 + seed as usize,
             failure: (!success).then(|| "timeout".to_string()),
+            subtasks_done: None,
         }
     }
 
@@ -327,6 +460,74 @@ mod tests {
         .unwrap();
         let err = read_episodes_csv(&path).unwrap_err().to_string();
         assert!(err.contains("line 2") && err.contains("t_exec"), "{err}");
+    }
+
+    #[test]
+    fn subtask_counts_round_trip_and_make_the_at_least_table() {
+        let dir = tempfile::tempdir().unwrap();
+        let path = dir.path().join("episodes.csv");
+        // Push-T-like records have no column for it.
+        let plain = vec![rec("m", 1, "c", 0, true)];
+        write_episodes_csv(&path, &plain).unwrap();
+        let text = std::fs::read_to_string(&path).unwrap();
+        assert!(!text.contains(SUBTASKS_COLUMN), "{text}");
+        assert_eq!(read_episodes_csv(&path).unwrap(), plain);
+        assert!(subtask_table(&plain).is_empty());
+        // Kitchen-like ones do.
+        let mut rs: Vec<EpisodeRecord> = [0, 1, 1, 3, 4]
+            .into_iter()
+            .enumerate()
+            .map(|(seed, done)| EpisodeRecord {
+                subtasks_done: Some(done),
+                ..rec("k", 4, "c", seed as u64, done >= 4)
+            })
+            .collect();
+        rs.push(EpisodeRecord {
+            subtasks_done: Some(2),
+            ..rec("k", 8, "c", 9, false)
+        });
+        write_episodes_csv(&path, &rs).unwrap();
+        let text = std::fs::read_to_string(&path).unwrap();
+        assert!(
+            text.starts_with(
+                "policy,t_o,t_exec,checkpoint,seed,success,steps,failure,subtasks_done\n"
+            ),
+            "{text}"
+        );
+        assert_eq!(read_episodes_csv(&path).unwrap(), rs);
+        let table = subtask_table(&rs);
+        assert_eq!(table.len(), 2);
+        assert_eq!(table[0].t_exec, 4);
+        assert_eq!(table[0].n, 5);
+        assert!((table[0].mean - 9.0 / 5.0).abs() < 1e-12);
+        // At least 1, 2, 3, 4 subtasks, up to the most any episode did.
+        assert_eq!(table[0].at_least, vec![4, 2, 2, 1]);
+        assert_eq!(table[1].at_least, vec![1, 1, 0, 0]);
+        let csv_path = dir.path().join("subtasks.csv");
+        write_subtasks_csv(&csv_path, &table).unwrap();
+        let text = std::fs::read_to_string(&csv_path).unwrap();
+        let mut lines = text.lines();
+        assert_eq!(
+            lines.next(),
+            Some("policy,t_o,t_exec,checkpoint,n,mean,at_least_1,at_least_2,at_least_3,at_least_4")
+        );
+        assert_eq!(lines.next(), Some("k,2,4,c,5,1.800,4,2,2,1"));
+    }
+
+    #[test]
+    fn a_bad_subtask_count_names_the_line() {
+        let dir = tempfile::tempdir().unwrap();
+        let path = dir.path().join("episodes.csv");
+        std::fs::write(
+            &path,
+            "policy,t_o,t_exec,checkpoint,seed,success,steps,failure,subtasks_done\np,2,1,c,0,false,3,timeout,2\np,2,1,c,1,false,3,timeout,x\n",
+        )
+        .unwrap();
+        let err = read_episodes_csv(&path).unwrap_err().to_string();
+        assert!(
+            err.contains("line 3") && err.contains("subtasks_done"),
+            "{err}"
+        );
     }
 
     #[test]

@@ -267,6 +267,7 @@ pub fn log_expert_episodes(
                 success: o.success,
                 steps: o.steps,
                 failure: o.failure.or_else(|| (!o.success).then(|| "timeout".into())),
+                subtasks_done: env.subtasks_done(),
             },
             observations: ep.observations,
             actions: ep.actions,

@@ -111,6 +111,46 @@ fn sweep_writes_every_file_with_headers_and_rows() {
 }
 
 #[test]
+fn a_task_made_of_subtasks_has_them_recorded_and_tabled() {
+    let dir = tempfile::tempdir().unwrap();
+    let out = dir.path().join("results");
+    let staged = |_: usize| {
+        let mut env = PointEnv::new(80, true);
+        env.staged = true;
+        Ok::<_, Infallible>(env)
+    };
+    let summary = sweep(&config(vec![1, 10]), &out, staged, load).unwrap();
+    let records = read_episodes_csv(&out.join("episodes.csv")).unwrap();
+    assert_eq!(records, summary.records);
+    // A success passed the trigger and reached the goal; a fall off the cliff passed the
+    // trigger only.
+    for r in &records {
+        let want = match (r.success, r.failure.as_deref()) {
+            (true, _) => 2,
+            (false, Some("fell_off")) => 1,
+            (false, _) => r.subtasks_done.unwrap().min(1),
+        };
+        assert_eq!(r.subtasks_done, Some(want), "{r:?}");
+    }
+    // One row per (policy, T_o, T_exec, checkpoint), all episodes counted.
+    assert_eq!(summary.subtasks.len(), 6);
+    assert_eq!(summary.subtasks.iter().map(|p| p.n).sum::<u64>(), 24);
+    let text = std::fs::read_to_string(out.join("subtasks.csv")).unwrap();
+    assert!(
+        text.starts_with("policy,t_o,t_exec,checkpoint,n,mean,at_least_1,at_least_2\n"),
+        "{text}"
+    );
+    assert_eq!(text.lines().count(), 7, "{text}");
+    assert!(summary.files.contains(&out.join("subtasks.csv")));
+    // The plain environment has neither the column nor the file.
+    let plain = dir.path().join("plain");
+    sweep(&config(vec![1]), &plain, make_env, load).unwrap();
+    let text = std::fs::read_to_string(plain.join("episodes.csv")).unwrap();
+    assert!(!text.contains("subtasks_done"), "{text}");
+    assert!(!plain.join("subtasks.csv").exists());
+}
+
+#[test]
 fn a_failed_sweep_leaves_the_old_results_and_a_new_one_replaces_them() {
     let dir = tempfile::tempdir().unwrap();
     let out = dir.path().to_path_buf();

@@ -1,5 +1,6 @@
 //! The quick start on Kitchen at toy size: both experts' demos, one policy each, the sweep;
-//! the policy of the non-Markovian demos does not see the plan, the Markovian one does.
+//! the policy of the non-Markovian demos does not see the plan, the Markovian one does; the
+//! sweep records the subtasks each episode achieved.
 
 use olx::catalog::TaskName;
 use olx::eval::SweepConfig;
@@ -36,6 +37,16 @@ fn kitchen_quickstart_hides_the_plan_from_the_non_markovian_policy() {
     cfg.train.train.progress = false;
     let report = run_quickstart(&cfg).unwrap();
     assert_eq!(report.sweep.n_episodes, 2);
+    // Kitchen is made of subtasks: every episode records how many it achieved (none in 4
+    // steps from the start), and the sweep tables them.
+    let records = olx::report::read_episodes_csv(&dir.path().join("episodes.csv")).unwrap();
+    assert_eq!(records.len(), 2);
+    assert!(
+        records.iter().all(|r| r.subtasks_done == Some(0)),
+        "{records:?}"
+    );
+    assert_eq!(report.sweep.subtasks.len(), 2);
+    assert!(dir.path().join("subtasks.csv").is_file());
     let inputs: Vec<(Vec<String>, usize)> = report
         .training
         .iter()

@@ -283,6 +283,14 @@ pub trait Env: Send {
     /// on repeats the original trajectory bit for bit. Errors with [`EnvError::ForeignState`]
     /// or [`EnvError::Physics`].
     fn restore(&mut self, state: &EnvState) -> Result<Observation, EnvError>;
+
+    /// For a task made of subtasks, how many of them the current episode has achieved so far
+    /// (e.g. Franka Kitchen's distinct subtasks within their goal thresholds); `None` for a
+    /// task without subtasks (the default). Sweeps record it per episode, the partial-success
+    /// measure of multi-stage tasks.
+    fn subtasks_done(&self) -> Option<usize> {
+        None
+    }
 }
 
 #[cfg(test)]

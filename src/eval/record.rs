@@ -75,6 +75,10 @@ impl<E: Env> Env for RecordingEnv<E> {
         self.keep(&obs);
         Ok(obs)
     }
+
+    fn subtasks_done(&self) -> Option<usize> {
+        self.inner.subtasks_done()
+    }
 }
 
 /// An [`Env`] wrapper that keeps the actions of every episode it runs, by reset seed, so an
@@ -144,6 +148,10 @@ impl<E: Env> Env for ActionLogEnv<E> {
     fn restore(&mut self, state: &EnvState) -> Result<Observation, EnvError> {
         self.logging = false;
         self.inner.restore(state)
+    }
+
+    fn subtasks_done(&self) -> Option<usize> {
+        self.inner.subtasks_done()
     }
 }
 
@@ -215,5 +223,9 @@ impl<E: Env> Env for TraceEnv<E> {
         self.observations = vec![obs.clone()];
         self.actions.clear();
         Ok(obs)
+    }
+
+    fn subtasks_done(&self) -> Option<usize> {
+        self.inner.subtasks_done()
     }
 }

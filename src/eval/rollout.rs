@@ -56,6 +56,10 @@ pub struct EpisodeOutcome {
     /// `None` on success; else `timeout` (time limit), `unstable` (MuJoCo error during a step),
     /// `nonfinite_action` (the policy produced NaN/inf), or the env's own failure string.
     pub failure: Option<String>,
+    /// Subtasks achieved by the episode's end, for tasks made of subtasks
+    /// ([`olx_core::env::Env::subtasks_done`]; e.g. Kitchen's 0–7), else `None`.
+    #[serde(default)]
+    pub subtasks_done: Option<usize>,
 }
 
 impl EpisodeOutcome {
@@ -76,6 +80,7 @@ impl EpisodeOutcome {
             success: self.success,
             steps: self.steps,
             failure: self.failure.clone(),
+            subtasks_done: self.subtasks_done,
         }
     }
 }
@@ -355,6 +360,7 @@ pub(crate) fn rollout_with<E: Env, P: ChunkPolicy + ?Sized>(
                     success: failure.is_none(),
                     steps: s.steps,
                     failure,
+                    subtasks_done: envs[i].subtasks_done(),
                 };
                 on_episode(&outcome);
                 results[ep] = Some(outcome);

@@ -4,8 +4,9 @@
 use super::rollout::{rollout_with, EpisodeOutcome};
 use super::{ChunkPolicy, EvalError, RolloutConfig};
 use crate::report::{
-    format_table, success_horizon, write_atomic, write_episodes_csv, write_success_horizon_csv,
-    EpisodeRecord, HorizonPoint,
+    format_subtask_table, format_table, subtask_table, success_horizon, write_atomic,
+    write_episodes_csv, write_subtasks_csv, write_success_horizon_csv, EpisodeRecord, HorizonPoint,
+    SubtaskPoint,
 };
 use olx_core::env::Env;
 use serde::{Deserialize, Serialize};
@@ -110,6 +111,10 @@ pub struct SweepSummary {
     pub config: SweepConfig,
     /// The success-horizon table (best checkpoint per policy and `T_exec`).
     pub points: Vec<HorizonPoint>,
+    /// For tasks made of subtasks (Kitchen), the subtasks done per policy, `T_exec` and
+    /// checkpoint (also `subtasks.csv`); empty for other tasks.
+    #[serde(default)]
+    pub subtasks: Vec<SubtaskPoint>,
     /// Episodes run.
     pub n_episodes: usize,
     /// Wall-clock time of the rollouts, seconds.
@@ -242,6 +247,12 @@ pub fn write_sweep_outputs(
     write_success_horizon_csv(&horizon_csv, &points).map_err(io(&horizon_csv))?;
     let summary_json = out_dir.join("summary.json");
     let mut files = vec![episodes_csv, horizon_csv, summary_json.clone()];
+    let subtasks = subtask_table(&records);
+    if !subtasks.is_empty() {
+        let subtasks_csv = out_dir.join("subtasks.csv");
+        write_subtasks_csv(&subtasks_csv, &subtasks).map_err(io(&subtasks_csv))?;
+        files.push(subtasks_csv);
+    }
     // The plot is derived from the tables: a drawing failure is reported, not fatal.
     let stem = out_dir.join("success_horizon");
     let plot_error = match crate::plot::plot_success_horizon(&points, &config.title, &stem) {
@@ -257,6 +268,7 @@ pub fn write_sweep_outputs(
     let mut summary = SweepSummary {
         config: config.clone(),
         points,
+        subtasks,
         n_episodes: records.len(),
         elapsed_s,
         episodes_per_s: records.len() as f64 / elapsed_s.max(1e-9),
@@ -271,6 +283,9 @@ pub fn write_sweep_outputs(
     write_atomic(&summary_json, &json).map_err(io(&summary_json))?;
     if config.print_table {
         println!("{}", format_table(&summary.points));
+        if !summary.subtasks.is_empty() {
+            println!("{}", format_subtask_table(&summary.subtasks));
+        }
     }
     summary.records = records;
     Ok(summary)

@@ -29,6 +29,10 @@ pub struct PointEnv {
     pub moving_goal: bool,
     /// Actions applied in the current episode (unclipped).
     pub log: Vec<Vec<f64>>,
+    /// Report two subtasks (off by default): passing the trigger and reaching the goal.
+    pub staged: bool,
+    triggered: bool,
+    reached: bool,
 }
 
 impl PointEnv {
@@ -49,6 +53,9 @@ impl PointEnv {
             done: false,
             moving_goal,
             log: Vec::new(),
+            staged: false,
+            triggered: false,
+            reached: false,
         }
     }
 
@@ -76,6 +83,8 @@ impl Env for PointEnv {
         self.t = 0;
         self.started = true;
         self.done = false;
+        self.triggered = false;
+        self.reached = false;
         self.log.clear();
         Ok(self.obs())
     }
@@ -100,6 +109,8 @@ impl Env for PointEnv {
             }
         }
         let success = failure.is_none() && (self.x - self.goal).abs() < TOL;
+        self.triggered |= self.x >= TRIGGER;
+        self.reached |= success;
         let truncated = !success && failure.is_none() && self.t >= self.spec.max_steps;
         self.done = success || truncated || failure.is_some();
         Ok(Step {
@@ -125,6 +136,10 @@ impl Env for PointEnv {
         Err(EnvError::ForeignState(
             "the test env has no snapshots".into(),
         ))
+    }
+    fn subtasks_done(&self) -> Option<usize> {
+        self.staged
+            .then(|| usize::from(self.triggered) + usize::from(self.reached))
     }
 }
 

@@ -522,6 +522,12 @@ impl Env for Kitchen {
         &self.spec
     }
 
+    /// The distinct subtasks achieved so far in the episode ([`Kitchen::achieved`]); success
+    /// is 4 of them.
+    fn subtasks_done(&self) -> Option<usize> {
+        Some(self.achieved.len())
+    }
+
     fn reset(&mut self, seed: u64) -> Result<Observation, EnvError> {
         let mut qpos = [0.0; layout::NQ];
         self.data.reset_keyframe("home")?;

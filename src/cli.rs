@@ -140,7 +140,8 @@ pub enum Command {
     /// states its state machine went through; --rerun logs the episodes (camera images,
     /// end-effector traces, actions, the state) to a rerun recording.
     Expert(ExpertArgs),
-    /// Redraw the success-horizon table and plot from a sweep's episodes.csv.
+    /// Redraw the success-horizon table and plot from a sweep's episodes.csv (and print the
+    /// subtasks done, for tasks made of subtasks).
     Plot(PlotArgs),
     /// Run the quick-start experiment: demos → training → sweep for each expert.
     ///
@@ -736,6 +737,10 @@ pub fn run(cli: Cli) -> Result<(), Box<dyn std::error::Error>> {
             let stem = a.out.unwrap_or_else(|| dir.join("success_horizon"));
             let (png, svg) = crate::plot::plot_success_horizon(&points, &a.title, &stem)?;
             println!("{}", format_table(&points));
+            let subtasks = crate::report::subtask_table(&records);
+            if !subtasks.is_empty() {
+                println!("{}", crate::report::format_subtask_table(&subtasks));
+            }
             println!("wrote {} and {}", png.display(), svg.display());
         }
         Command::Quickstart(a) => {

@@ -91,6 +91,22 @@ fn bad_input_fails_with_a_message_naming_it() {
 }
 
 #[test]
+fn plot_prints_the_subtasks_of_a_task_made_of_them() {
+    let dir = tempfile::tempdir().unwrap();
+    std::fs::write(
+        dir.path().join("episodes.csv"),
+        "policy,t_o,t_exec,checkpoint,seed,success,steps,failure,subtasks_done\n\
+         k,2,1,c,0,false,450,timeout,1\n\
+         k,2,1,c,1,true,300,,4\n",
+    )
+    .unwrap();
+    let (ok, out, err) = olx(&["plot", dir.path().to_str().unwrap()]);
+    assert!(ok, "{err}");
+    assert!(out.contains("subtasks done"), "{out}");
+    assert!(out.contains("k (2), 1, c: 2.50; 2 1 1 1 of 2"), "{out}");
+}
+
+#[test]
 fn experiment_size_counts_a_paper_preset_without_running_it() {
     let preset =
         Path::new(env!("CARGO_MANIFEST_DIR")).join("configs/experiments/context_length/paper.toml");

@@ -721,8 +721,8 @@ fn finished_elsewhere(
     tc: &TrainJobConfig,
 ) -> Result<Option<(PathBuf, TrainJobReport)>, ExperimentError> {
     for folder in &cfg.reuse_runs_from {
-        let run = folder.join("runs").join(id);
-        let Some(report) = std::fs::read(run.join("train.json"))
+        let run = run_dir(folder, id);
+        let Some(report) = std::fs::read(run.join(RUN_REPORT))
             .ok()
             .and_then(|text| serde_json::from_slice::<TrainJobReport>(&text).ok())
         else {
@@ -786,6 +786,30 @@ fn run_concurrently<T: Sync, R: Send>(
     Ok(all.into_iter().map(|(_, r)| r).collect())
 }
 
+/// The demo stores of `arms`: one per [`Arm::store_name`], as large as its largest arm
+/// (name → one of its arms and the episodes it holds).
+fn demo_stores(arms: &[Arm]) -> BTreeMap<String, (Arm, usize)> {
+    let mut stores: BTreeMap<String, (Arm, usize)> = BTreeMap::new();
+    for a in arms {
+        let n = &mut stores.entry(a.store_name()).or_insert((*a, 0)).1;
+        *n = (*n).max(a.demos);
+    }
+    stores
+}
+
+/// `<out>/demos/<store>.zarr`.
+fn store_path(out: &Path, store: &str) -> PathBuf {
+    out.join("demos").join(format!("{store}.zarr"))
+}
+
+/// `<out>/runs/<arm id>`: an arm's training run.
+fn run_dir(out: &Path, arm_id: &str) -> PathBuf {
+    out.join("runs").join(arm_id)
+}
+
+/// The report a run writes last, which marks it finished.
+const RUN_REPORT: &str = "train.json";
+
 fn point_dir(out: &Path, arm: &Arm, t_exec: usize) -> PathBuf {
     out.join("points")
         .join(arm.id())
@@ -812,11 +836,7 @@ pub fn run_experiment(cfg: &ExperimentConfig) -> Result<ExperimentReport, Experi
     std::fs::create_dir_all(&cfg.out).map_err(io_err(&cfg.out))?;
 
     // Demos: one store per (task, expert, noise setting), as large as its largest arm.
-    let mut stores: BTreeMap<String, (Arm, usize)> = BTreeMap::new();
-    for a in &arms {
-        let n = &mut stores.entry(a.store_name()).or_insert((*a, 0)).1;
-        *n = (*n).max(a.demos);
-    }
+    let stores = demo_stores(&arms);
     let mut demos = Vec::new();
     let mut store_of = BTreeMap::new();
     // Stores made in this run: the arms trained on an older one start over.
@@ -828,7 +848,7 @@ pub fn run_experiment(cfg: &ExperimentConfig) -> Result<ExperimentReport, Experi
             expert,
             episodes,
             seed_base: cfg.demo_seed_base,
-            out: cfg.out.join("demos").join(format!("{name}.zarr")),
+            out: store_path(&cfg.out, name),
             noise: match a.noise {
                 Some(level) => level.execution_noise(cfg.noise.as_ref()),
                 None => cfg.noise.clone(),
@@ -862,7 +882,7 @@ pub fn run_experiment(cfg: &ExperimentConfig) -> Result<ExperimentReport, Experi
     let mut reused_runs = BTreeMap::new();
     for a in &arms {
         let id = a.id();
-        let run = cfg.out.join("runs").join(&id);
+        let run = run_dir(&cfg.out, &id);
         let mut net = cfg.train.net.clone();
         net.double_encoder = if a.double_encoder {
             Some(net.double_encoder.unwrap_or_default())
@@ -892,7 +912,7 @@ pub fn run_experiment(cfg: &ExperimentConfig) -> Result<ExperimentReport, Experi
             let known = trained_as(&tc, &id)?;
             Ok(*checkpoint.get_or_init(|| known))
         };
-        let done = run.join("train.json");
+        let done = run.join(RUN_REPORT);
         if let Some(mut r) = std::fs::read(&done)
             .ok()
             .and_then(|text| serde_json::from_slice::<TrainJobReport>(&text).ok())
@@ -971,7 +991,7 @@ pub fn run_experiment(cfg: &ExperimentConfig) -> Result<ExperimentReport, Experi
         // Each finished run is recorded at once, so a rerun after an interruption keeps it.
         let record = |i: usize, r: &Result<TrainJobReport, TrainJobError>| {
             if let Ok(r) = r {
-                if let Err(e) = write_json(&jobs[i].1.out.join("train.json"), r) {
+                if let Err(e) = write_json(&jobs[i].1.out.join(RUN_REPORT), r) {
                     eprintln!("[{}] {}: {e}", cfg.name, jobs[i].0);
                 }
             }
@@ -982,7 +1002,7 @@ pub fn run_experiment(cfg: &ExperimentConfig) -> Result<ExperimentReport, Experi
                 arm: id.clone(),
                 source: Box::new(source),
             })?;
-            write_json(&tc.out.join("train.json"), &r)?;
+            write_json(&tc.out.join(RUN_REPORT), &r)?;
             reports.insert(id.clone(), r);
         }
         eprintln!(

@@ -25,7 +25,9 @@
 //! # Ok::<(), Box<dyn std::error::Error>>(())
 //! ```
 
-use super::{point_dir, Arm, ExperimentConfig, ExperimentError};
+use super::{
+    demo_stores, point_dir, run_dir, store_path, Arm, ExperimentConfig, ExperimentError, RUN_REPORT,
+};
 use crate::catalog::TaskName;
 use olx_core::env::Env;
 use std::collections::BTreeMap;
@@ -102,25 +104,18 @@ impl ExperimentSize {
 pub fn experiment_size(cfg: &ExperimentConfig) -> Result<ExperimentSize, ExperimentError> {
     cfg.validate()?;
     let arms = cfg.arms();
-    let mut stores: BTreeMap<String, usize> = BTreeMap::new();
-    for a in &arms {
-        let n = stores.entry(a.store_name()).or_insert(0);
-        *n = (*n).max(a.demos);
-    }
-    let stores = stores
+    let stores = demo_stores(&arms)
         .into_iter()
-        .map(|(name, episodes)| StoreSize {
-            on_disk: cfg.out.join("demos").join(format!("{name}.zarr")).exists(),
+        .map(|(name, (_, episodes))| StoreSize {
+            on_disk: store_path(&cfg.out, &name).exists(),
             name,
             episodes,
         })
         .collect();
+    // Each task's time limit: the sweep's, else the task's own.
     let mut limits: BTreeMap<TaskName, usize> = BTreeMap::new();
-    let mut limit = |task: TaskName| -> Result<usize, ExperimentError> {
-        if let Some(&l) = limits.get(&task) {
-            return Ok(l);
-        }
-        let l = match cfg.sweep.max_steps {
+    for &task in &cfg.grid.tasks {
+        let limit = match cfg.sweep.max_steps {
             Some(l) => l,
             None => {
                 task.make_env()
@@ -132,20 +127,18 @@ pub fn experiment_size(cfg: &ExperimentConfig) -> Result<ExperimentSize, Experim
                     .max_steps
             }
         };
-        limits.insert(task, l);
-        Ok(l)
-    };
+        limits.insert(task, limit);
+    }
     let per_point = cfg.max_checkpoints.max(1) * cfg.sweep.episodes;
     let (mut max_env_steps, mut max_chunks) = (0u64, 0u64);
     for a in &arms {
-        let steps = limit(a.task)? as u64;
+        let steps = limits[&a.task] as u64;
         for &t_exec in &cfg.sweep.t_exec {
             max_env_steps += steps * per_point as u64;
             max_chunks += steps.div_ceil(t_exec.max(1) as u64) * per_point as u64;
         }
     }
-    let finished_in =
-        |out: &Path, a: &Arm| out.join("runs").join(a.id()).join("train.json").is_file();
+    let finished_in = |out: &Path, a: &Arm| run_dir(out, &a.id()).join(RUN_REPORT).is_file();
     let finished = |a: &Arm| finished_in(&cfg.out, a);
     let elsewhere = |a: &Arm| !finished(a) && cfg.reuse_runs_from.iter().any(|o| finished_in(o, a));
     let points_finished = arms
